@@ -1,0 +1,519 @@
+"""Triangle rasterization kernels: vertex projection, clipping, setup, binning, fill.
+
+The pipeline (driven by :mod:`surfcli.raster`) is:
+
+1. :func:`_project` — clip-space vertices (n, 4) float64 to snapped screen
+   positions: fixed-point ``X``, ``Y`` (int64, 8 fractional bits, y down),
+   ``Z`` = z_clip / w_clip (NDC depth, linear in screen space) and
+   ``IW`` = 1 / w_clip, plus an outcode per vertex against the six clip planes
+   (near, far and a wide guard band in x and y).
+2. :func:`_setup` — per face: trivial reject, trivial accept, or "needs
+   clipping"; for accepted faces the facing, culling, orientation and the
+   bounding box of the pixel centres it may cover.
+3. :func:`_clip` — the rare faces that cross a plane are clipped in homogeneous
+   clip space (Sutherland-Hodgman), carrying their varyings, and fanned into
+   new triangles that keep the original face index.
+4. :func:`_bin_count` / :func:`_bin_fill` — triangles are listed per
+   horizontal screen band, in submission order.
+5. :func:`_raster_band` — each band is filled independently (so threads never
+   write the same pixel), with a z-buffer (smaller NDC z wins, cleared to
+   +inf), the top-left fill rule on the snapped integer coordinates, and
+   perspective-correct interpolation of any number of varyings.
+
+Coverage rule, in y-down fixed-point screen coordinates: a triangle is oriented
+so that area = (X1-X0)(Y2-Y0) - (Y1-Y0)(X2-X0) > 0 (which is counter-clockwise
+in NDC, i.e. front-facing, before any swap).  For each edge a->b,
+E(p) = (Xb-Xa)(Py-Ya) - (Yb-Ya)(Px-Xa); a sample is inside when every E > 0,
+or E == 0 on a top edge (Yb == Ya, Xb > Xa) or a left edge (Yb < Ya).
+Pixel (i, j)'s sample is at fixed point (256 i + 128, 256 j + 128).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernel
+
+SUBPIXEL_BITS = 8
+SUBPIXEL = 1 << SUBPIXEL_BITS          # 256 fixed-point units per pixel
+HALF = SUBPIXEL // 2
+
+# outcode bits
+OUT_NEAR = 1
+OUT_FAR = 2
+OUT_LEFT = 4
+OUT_RIGHT = 8
+OUT_BOTTOM = 16
+OUT_TOP = 32
+OUT_BAD = 64                            # non-finite coordinates
+
+# triangle-state values written by _setup
+TRI_EMPTY = 0
+TRI_DRAW = 1
+TRI_CLIP = 2
+
+CULL_NONE = 0
+CULL_BACK = 1
+CULL_FRONT = 2
+
+# Screen positions are kept within +-PIXEL_LIMIT pixels by the guard band, so
+# fixed-point coordinates stay below 2**29 and edge functions below 2**60.
+PIXEL_LIMIT = float(1 << 20)
+MAX_POLY = 12                           # a triangle clipped by 6 planes has <= 9 corners
+
+
+@kernel
+def _project(clip, width, height, gx, gy, X, Y, Z, IW, code, lo, hi):
+    """clip (n,4) f8 -> X, Y (n,) i8 fixed point; Z, IW (n,) f8; code (n,) u1.
+
+    gx, gy: guard-band half-widths in NDC units (>= 1).
+    """
+    sx = 0.5 * width
+    sy = 0.5 * height
+    for v in range(lo, hi):
+        x = clip[v, 0]
+        y = clip[v, 1]
+        z = clip[v, 2]
+        w = clip[v, 3]
+        c = 0
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
+            code[v] = OUT_BAD
+            X[v] = 0
+            Y[v] = 0
+            Z[v] = 0.0
+            IW[v] = 0.0
+            continue
+        if z < -w:
+            c |= OUT_NEAR
+        if z > w:
+            c |= OUT_FAR
+        if x < -gx * w:
+            c |= OUT_LEFT
+        if x > gx * w:
+            c |= OUT_RIGHT
+        if y < -gy * w:
+            c |= OUT_BOTTOM
+        if y > gy * w:
+            c |= OUT_TOP
+        code[v] = c
+        if w > 0.0:
+            iw = 1.0 / w
+            px = (x * iw + 1.0) * sx
+            py = (1.0 - y * iw) * sy
+            # only vertices that are outside the guard band can exceed this
+            px = min(max(px, -PIXEL_LIMIT), PIXEL_LIMIT)
+            py = min(max(py, -PIXEL_LIMIT), PIXEL_LIMIT)
+            X[v] = np.int64(math.floor(px * SUBPIXEL + 0.5))
+            Y[v] = np.int64(math.floor(py * SUBPIXEL + 0.5))
+            Z[v] = z * iw
+            IW[v] = iw
+        else:
+            X[v] = 0
+            Y[v] = 0
+            Z[v] = 0.0
+            IW[v] = 0.0
+
+
+@kernel
+def _setup_one(t, face, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri_box):
+    """Orient, cull and bound one triangle; write slot t.  Returns 1 if drawn."""
+    X0 = X[a]
+    Y0 = Y[a]
+    X1 = X[b]
+    Y1 = Y[b]
+    X2 = X[c]
+    Y2 = Y[c]
+    area = (X1 - X0) * (Y2 - Y0) - (Y1 - Y0) * (X2 - X0)
+    tri_box[t, 0] = 1
+    tri_box[t, 1] = 1
+    tri_box[t, 2] = 0
+    tri_box[t, 3] = 0
+    if area == 0:
+        return 0
+    back = 0
+    if area < 0:
+        back = 1
+    if (cull == CULL_BACK and back == 1) or (cull == CULL_FRONT and back == 0):
+        return -1
+    xmin = min(X0, min(X1, X2))
+    xmax = max(X0, max(X1, X2))
+    ymin = min(Y0, min(Y1, Y2))
+    ymax = max(Y0, max(Y1, Y2))
+    # pixel centres 256 i + 128 inside [xmin, xmax]
+    i0 = (xmin - HALF + SUBPIXEL - 1) // SUBPIXEL
+    i1 = (xmax - HALF) // SUBPIXEL
+    j0 = (ymin - HALF + SUBPIXEL - 1) // SUBPIXEL
+    j1 = (ymax - HALF) // SUBPIXEL
+    if i0 < 0:
+        i0 = 0
+    if j0 < 0:
+        j0 = 0
+    if i1 > width - 1:
+        i1 = width - 1
+    if j1 > height - 1:
+        j1 = height - 1
+    if i0 > i1 or j0 > j1:
+        return 0
+    tri_v[t, 0] = a
+    if back == 1:
+        tri_v[t, 1] = c
+        tri_v[t, 2] = b
+    else:
+        tri_v[t, 1] = b
+        tri_v[t, 2] = c
+    tri_prim[t] = 2 * face + back
+    tri_box[t, 0] = i0
+    tri_box[t, 1] = j0
+    tri_box[t, 2] = i1
+    tri_box[t, 3] = j1
+    return 1
+
+
+@kernel
+def _setup(faces, code, X, Y, width, height, cull, tri_v, tri_prim, tri_box, state, lo, hi):
+    """Classify and set up faces[lo:hi] into slots lo:hi.
+
+    state[f] becomes TRI_DRAW, TRI_EMPTY or TRI_CLIP.  Returns
+    (drawn, culled, needs_clip).
+    """
+    drawn = 0
+    culled = 0
+    nclip = 0
+    for f in range(lo, hi):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ca = code[a]
+        cb = code[b]
+        cc = code[c]
+        if ((ca | cb | cc) & OUT_BAD) != 0 or (ca & cb & cc) != 0:
+            state[f] = TRI_EMPTY
+            tri_box[f, 0] = 1
+            tri_box[f, 2] = 0
+            continue
+        if (ca | cb | cc) != 0:
+            state[f] = TRI_CLIP
+            tri_box[f, 0] = 1
+            tri_box[f, 2] = 0
+            nclip += 1
+            continue
+        r = _setup_one(f, f, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri_box)
+        if r == 1:
+            state[f] = TRI_DRAW
+            drawn += 1
+        else:
+            state[f] = TRI_EMPTY
+            if r < 0:
+                culled += 1
+    return drawn, culled, nclip
+
+
+@kernel
+def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
+          out_clip, out_var_f, out_var_b, sub_faces, sub_face_id, sub_start):
+    """Clip every TRI_CLIP face against the six planes and fan the result.
+
+    New vertices are numbered from n_base.  sub_start (m+1,) i8 receives, for
+    each face, the first index of its sub-triangles in sub_faces (CSR).
+    Returns (n_new_vertices, n_sub_triangles).
+    """
+    m = faces.shape[0]
+    K = var_f.shape[1]
+    D = 4 + 2 * K
+    poly = np.empty((MAX_POLY, D))
+    tmp = np.empty((MAX_POLY, D))
+    dist = np.empty(MAX_POLY)
+    nv = 0
+    ns = 0
+    for f in range(m):
+        sub_start[f] = ns
+        if state[f] != TRI_CLIP:
+            continue
+        for k in range(3):
+            v = faces[f, k]
+            for d in range(4):
+                poly[k, d] = clip[v, d]
+            for d in range(K):
+                poly[k, 4 + d] = var_f[v, d]
+                poly[k, 4 + K + d] = var_b[v, d]
+        count = 3
+        for plane in range(6):
+            # signed distance: inside when >= 0
+            for k in range(count):
+                x = poly[k, 0]
+                y = poly[k, 1]
+                z = poly[k, 2]
+                w = poly[k, 3]
+                if plane == 0:
+                    dist[k] = z + w
+                elif plane == 1:
+                    dist[k] = w - z
+                elif plane == 2:
+                    dist[k] = x + gx * w
+                elif plane == 3:
+                    dist[k] = gx * w - x
+                elif plane == 4:
+                    dist[k] = y + gy * w
+                else:
+                    dist[k] = gy * w - y
+            out = 0
+            for k in range(count):
+                k2 = k + 1
+                if k2 == count:
+                    k2 = 0
+                d1 = dist[k]
+                d2 = dist[k2]
+                if d1 >= 0.0:
+                    for d in range(D):
+                        tmp[out, d] = poly[k, d]
+                    out += 1
+                if (d1 >= 0.0) != (d2 >= 0.0):
+                    t = d1 / (d1 - d2)
+                    for d in range(D):
+                        tmp[out, d] = poly[k, d] + t * (poly[k2, d] - poly[k, d])
+                    out += 1
+            count = out
+            for k in range(count):
+                for d in range(D):
+                    poly[k, d] = tmp[k, d]
+            if count < 3:
+                break
+        if count < 3:
+            continue
+        base = n_base + nv
+        for k in range(count):
+            for d in range(4):
+                out_clip[nv, d] = poly[k, d]
+            for d in range(K):
+                out_var_f[nv, d] = poly[k, 4 + d]
+                out_var_b[nv, d] = poly[k, 4 + K + d]
+            nv += 1
+        for k in range(1, count - 1):
+            sub_faces[ns, 0] = base
+            sub_faces[ns, 1] = base + k
+            sub_faces[ns, 2] = base + k + 1
+            sub_face_id[ns] = f
+            ns += 1
+    sub_start[m] = ns
+    return nv, ns
+
+
+@kernel
+def _setup_sub(sub_faces, sub_face_id, X, Y, width, height, cull, tri_v, tri_prim, tri_box, offset):
+    """Set up clipped sub-triangles into slots offset + s.  Returns (drawn, culled)."""
+    drawn = 0
+    culled = 0
+    for s in range(sub_faces.shape[0]):
+        r = _setup_one(offset + s, sub_face_id[s], sub_faces[s, 0], sub_faces[s, 1], sub_faces[s, 2],
+                       X, Y, width, height, cull, tri_v, tri_prim, tri_box)
+        if r == 1:
+            drawn += 1
+        elif r < 0:
+            culled += 1
+    return drawn, culled
+
+
+@kernel
+def _bin_count(state, sub_start, n_faces, tri_box, band_h, counts, lo, hi):
+    """counts (n_bands,) i8: how many band entries faces[lo:hi] produce."""
+    for f in range(lo, hi):
+        s = state[f]
+        if s == TRI_DRAW:
+            b0 = tri_box[f, 1] // band_h
+            b1 = tri_box[f, 3] // band_h
+            for b in range(b0, b1 + 1):
+                counts[b] += 1
+        elif s == TRI_CLIP:
+            for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
+                if tri_box[t, 0] <= tri_box[t, 2]:
+                    b0 = tri_box[t, 1] // band_h
+                    b1 = tri_box[t, 3] // band_h
+                    for b in range(b0, b1 + 1):
+                        counts[b] += 1
+
+
+@kernel
+def _bin_fill(state, sub_start, n_faces, tri_box, band_h, cursor, bins, lo, hi):
+    """Append faces[lo:hi] (and their clipped pieces) to their bands, in order."""
+    for f in range(lo, hi):
+        s = state[f]
+        if s == TRI_DRAW:
+            b0 = tri_box[f, 1] // band_h
+            b1 = tri_box[f, 3] // band_h
+            for b in range(b0, b1 + 1):
+                bins[cursor[b]] = f
+                cursor[b] += 1
+        elif s == TRI_CLIP:
+            for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
+                if tri_box[t, 0] <= tri_box[t, 2]:
+                    b0 = tri_box[t, 1] // band_h
+                    b1 = tri_box[t, 3] // band_h
+                    for b in range(b0, b1 + 1):
+                        bins[cursor[b]] = t
+                        cursor[b] += 1
+
+
+@kernel
+def _raster_band(row0, row1, bins, lo, hi, tri_v, tri_prim, tri_box, X, Y, Z, IW,
+                 var_f, var_b, depth, prim, vbuf, cnt, depth_test, do_count, scratch):
+    """Fill triangles bins[lo:hi] into rows [row0, row1) of the buffers.
+
+    depth (H,W) f4, prim (H,W) i4, vbuf (H,W,K) f4, cnt (H,W) i4 (used when
+    do_count).  scratch (4, K) f8.  Returns the number of fragments generated.
+    """
+    K = vbuf.shape[2]
+    frags = 0
+    a_base = scratch[0]
+    a_di = scratch[1]
+    a_dj = scratch[2]
+    a_row = scratch[3]
+    for q in range(lo, hi):
+        t = bins[q]
+        bx0 = tri_box[t, 0]
+        by0 = tri_box[t, 1]
+        bx1 = tri_box[t, 2]
+        by1 = tri_box[t, 3]
+        ry0 = max(by0, row0)
+        ry1 = min(by1, row1 - 1)
+        if ry0 > ry1:
+            continue
+        v0 = tri_v[t, 0]
+        v1 = tri_v[t, 1]
+        v2 = tri_v[t, 2]
+        pid = tri_prim[t]
+        X0 = X[v0]
+        Y0 = Y[v0]
+        X1 = X[v1]
+        Y1 = Y[v1]
+        X2 = X[v2]
+        Y2 = Y[v2]
+        # edge v1->v2 (weight of v0), v2->v0 (v1), v0->v1 (v2)
+        A0 = Y1 - Y2
+        B0 = X2 - X1
+        A1 = Y2 - Y0
+        B1 = X0 - X2
+        A2 = Y0 - Y1
+        B2 = X1 - X0
+        # edge a->b has dX = B and dY = -A: a top edge has A == 0 and B > 0,
+        # a left edge A > 0; samples exactly on other edges are outside.
+        bias0 = 0 if ((A0 == 0 and B0 > 0) or A0 > 0) else -1
+        bias1 = 0 if ((A1 == 0 and B1 > 0) or A1 > 0) else -1
+        bias2 = 0 if ((A2 == 0 and B2 > 0) or A2 > 0) else -1
+        px = np.int64(bx0) * SUBPIXEL + HALF
+        py = np.int64(ry0) * SUBPIXEL + HALF
+        E0 = B0 * (py - Y1) + A0 * (px - X1)
+        E1 = B1 * (py - Y2) + A1 * (px - X2)
+        E2 = B2 * (py - Y0) + A2 * (px - X0)
+        area = E0 + E1 + E2
+        inv_area = 1.0 / area
+        # plane equations relative to pixel (bx0, ry0)
+        z0 = Z[v0]
+        z1 = Z[v1]
+        z2 = Z[v2]
+        fa0 = A0 * SUBPIXEL * inv_area
+        fa1 = A1 * SUBPIXEL * inv_area
+        fa2 = A2 * SUBPIXEL * inv_area
+        fb0 = B0 * SUBPIXEL * inv_area
+        fb1 = B1 * SUBPIXEL * inv_area
+        fb2 = B2 * SUBPIXEL * inv_area
+        l0 = E0 * inv_area
+        l1 = E1 * inv_area
+        l2 = E2 * inv_area
+        z_base = z0 * l0 + z1 * l1 + z2 * l2
+        z_di = z0 * fa0 + z1 * fa1 + z2 * fa2
+        z_dj = z0 * fb0 + z1 * fb1 + z2 * fb2
+        if K > 0:
+            iw0 = IW[v0]
+            iw1 = IW[v1]
+            iw2 = IW[v2]
+            w_base = iw0 * l0 + iw1 * l1 + iw2 * l2
+            w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
+            w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2
+            if (pid & 1) == 1:
+                var = var_b
+            else:
+                var = var_f
+            for k in range(K):
+                q0 = var[v0, k] * iw0
+                q1 = var[v1, k] * iw1
+                q2 = var[v2, k] * iw2
+                a_base[k] = q0 * l0 + q1 * l1 + q2 * l2
+                a_di[k] = q0 * fa0 + q1 * fa1 + q2 * fa2
+                a_dj[k] = q0 * fb0 + q1 * fb1 + q2 * fb2
+        else:
+            w_base = 0.0
+            w_di = 0.0
+            w_dj = 0.0
+            var = var_f
+        s0 = A0 * SUBPIXEL
+        s1 = A1 * SUBPIXEL
+        s2 = A2 * SUBPIXEL
+        nx = bx1 - bx0 + 1
+        e0r = E0 + bias0
+        e1r = E1 + bias1
+        e2r = E2 + bias2
+        small = nx <= 6
+        for j in range(ry0, ry1 + 1):
+            dj = j - ry0
+            # span of columns t in [tlo, thi] where all e + t*s >= 0
+            if small:
+                tlo = 0
+                thi = nx - 1
+            else:
+                tlo = 0
+                thi = nx - 1
+                for edge in range(3):
+                    if edge == 0:
+                        e = e0r
+                        s = s0
+                    elif edge == 1:
+                        e = e1r
+                        s = s1
+                    else:
+                        e = e2r
+                        s = s2
+                    if s > 0:
+                        if e < 0:
+                            need = (-e + s - 1) // s
+                            if need > tlo:
+                                tlo = need
+                    elif s < 0:
+                        if e < 0:
+                            thi = -1
+                        else:
+                            lim = e // (-s)
+                            if lim < thi:
+                                thi = lim
+                    else:
+                        if e < 0:
+                            thi = -1
+                    if tlo > thi:
+                        break
+            if tlo <= thi:
+                zr = z_base + dj * z_dj
+                wr = w_base + dj * w_dj
+                for k in range(K):
+                    a_row[k] = a_base[k] + dj * a_dj[k]
+                for ti in range(tlo, thi + 1):
+                    if small:
+                        if ((e0r + ti * s0) | (e1r + ti * s1) | (e2r + ti * s2)) < 0:
+                            continue
+                    i = bx0 + ti
+                    frags += 1
+                    if do_count:
+                        cnt[j, i] += 1
+                    zf = np.float32(zr + ti * z_di)
+                    if depth_test and not (zf < depth[j, i]):
+                        continue
+                    depth[j, i] = zf
+                    prim[j, i] = pid
+                    if K > 0:
+                        wv = 1.0 / (wr + ti * w_di)
+                        for k in range(K):
+                            vbuf[j, i, k] = np.float32((a_row[k] + ti * a_di[k]) * wv)
+            e0r += B0 * SUBPIXEL
+            e1r += B1 * SUBPIXEL
+            e2r += B2 * SUBPIXEL
+    return frags

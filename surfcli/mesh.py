@@ -1,0 +1,161 @@
+"""The indexed triangle list that every source produces and the renderer eats.
+
+A :class:`Mesh` holds world-space geometry as structure-of-arrays:
+
+* ``vertices``  : (n, 3) float64, world space
+* ``faces``     : (m, 3) int32, counter-clockwise seen from the outer side
+* ``normals``   : (n, 3) float32 or None, unit vertex normals (outer side)
+* ``colors``    : (n, 4) uint8 or None, per-vertex RGBA from a file
+* ``uv``        : (n, 2) float32 or None, texture coordinates
+* ``grid``      : (rows, cols) or None; set when the vertices are a row-major
+  sample grid (function graphs and parametric surfaces), which later passes
+  such as the painter's fixed loop order and parameter lines use.
+
+Normals follow the seed: the outward normal of a triangle P1 P2 P3 in positive
+(counter-clockwise) order is n = (P2 - P1) x (P3 - P1) / |...|.  Vertex normals,
+where a source has none, are the area-weighted average of those face normals
+(the sum of the unnormalised cross products, then normalised).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+class MeshError(ValueError):
+    """A mesh that cannot be rendered (nothing left to draw, bad indices...)."""
+
+
+@dataclass
+class Mesh:
+    vertices: np.ndarray                  # (n, 3) float64, world space
+    faces: np.ndarray                     # (m, 3) int32
+    normals: np.ndarray | None = None     # (n, 3) float32, unit, outer side
+    colors: np.ndarray | None = None      # (n, 4) uint8
+    uv: np.ndarray | None = None          # (n, 2) float32
+    grid: tuple[int, int] | None = None   # (rows, cols) when vertices form a grid
+    name: str = ""
+    extras: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(self.faces, dtype=np.int32)
+        if self.vertices.ndim != 2 or self.vertices.shape[1] != 3:
+            raise MeshError(f"vertices must have shape (n, 3), got {self.vertices.shape}")
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3:
+            raise MeshError(f"faces must have shape (m, 3), got {self.faces.shape}")
+        n = len(self.vertices)
+        if self.normals is not None:
+            self.normals = np.ascontiguousarray(self.normals, dtype=np.float32)
+            if self.normals.shape != (n, 3):
+                raise MeshError("normals must have one row per vertex")
+        if self.colors is not None:
+            self.colors = np.ascontiguousarray(self.colors, dtype=np.uint8)
+            if self.colors.shape != (n, 4):
+                raise MeshError("colors must have shape (n, 4) uint8")
+        if self.uv is not None:
+            self.uv = np.ascontiguousarray(self.uv, dtype=np.float32)
+            if self.uv.shape != (n, 2):
+                raise MeshError("uv must have shape (n, 2)")
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float64: min and max corner of the vertices that faces use."""
+        used = self.vertices[np.unique(self.faces)] if self.n_faces else self.vertices
+        return np.stack([used.min(axis=0), used.max(axis=0)])
+
+    def face_normals(self) -> np.ndarray:
+        """(m, 3) float64 unit outward normals, the seed's formula.
+
+        Degenerate faces get a zero normal.
+        """
+        return normalize_rows(self.face_cross())
+
+    def face_cross(self) -> np.ndarray:
+        """(m, 3) float64: (P2 - P1) x (P3 - P1), length = twice the area."""
+        p1 = self.vertices[self.faces[:, 0]]
+        p2 = self.vertices[self.faces[:, 1]]
+        p3 = self.vertices[self.faces[:, 2]]
+        return np.cross(p2 - p1, p3 - p1)
+
+    def vertex_normals(self) -> np.ndarray:
+        """(n, 3) float32 unit vertex normals: the file's, else averaged."""
+        if self.normals is not None:
+            return self.normals
+        return averaged_vertex_normals(self.vertices, self.faces, self.face_cross())
+
+    def with_(self, **changes) -> "Mesh":
+        return replace(self, **changes)
+
+
+def normalize_rows(v: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit length; zero rows stay zero."""
+    length = np.sqrt(np.einsum("ij,ij->i", v, v))
+    out = np.zeros_like(v, dtype=np.float64)
+    ok = length > 0
+    out[ok] = v[ok] / length[ok, None]
+    return out
+
+
+def averaged_vertex_normals(vertices, faces, cross) -> np.ndarray:
+    """(n, 3) float32: sum of the adjacent faces' cross products, normalised.
+
+    Weighting by the unnormalised cross product is area weighting.
+    """
+    n = len(vertices)
+    acc = np.zeros((n, 3), dtype=np.float64)
+    flat = faces.ravel()
+    for axis in range(3):
+        w = np.repeat(cross[:, axis], 3)
+        acc[:, axis] = np.bincount(flat, weights=w, minlength=n)
+    return normalize_rows(acc).astype(np.float32)
+
+
+def drop_bad_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Faces that use only finite vertices and have three distinct, non-collinear corners."""
+    if len(faces) == 0:
+        return faces
+    finite = np.isfinite(vertices).all(axis=1)
+    keep = finite[faces].all(axis=1)
+    keep &= (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    f = faces[keep]
+    if len(f):
+        with np.errstate(over="ignore", invalid="ignore"):
+            p1 = vertices[f[:, 0]]
+            c = np.cross(vertices[f[:, 1]] - p1, vertices[f[:, 2]] - p1)
+            area2 = np.einsum("ij,ij->i", c, c)
+        f = f[np.isfinite(area2) & (area2 > 0)]
+    return np.ascontiguousarray(f, dtype=np.int32)
+
+
+def grid_faces(rows: int, cols: int) -> np.ndarray:
+    """(2 (rows-1) (cols-1), 3) int32 faces of a row-major vertex grid.
+
+    Vertex (r, c) has index r * cols + c; r follows the second parameter
+    (y or v), c the first (x or u).  Each cell (r, c)-(r, c+1)-(r+1, c+1)-(r+1, c)
+    is split along the same diagonal into two triangles, both counter-clockwise
+    when the first parameter runs along +x and the second along +y, so the outer
+    side is the side of x_u x x_v (for a graph: +z).
+    """
+    r, c = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
+    a = (r * cols + c).ravel()
+    b = a + 1
+    d = a + cols
+    cc = d + 1
+    faces = np.empty((len(a) * 2, 3), dtype=np.int32)
+    faces[0::2, 0] = a
+    faces[0::2, 1] = b
+    faces[0::2, 2] = cc
+    faces[1::2, 0] = a
+    faces[1::2, 1] = cc
+    faces[1::2, 2] = d
+    return faces

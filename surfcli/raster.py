@@ -1,0 +1,245 @@
+"""The public wrapper of the rasterizer kernels: clip-space triangles in, buffers out.
+
+:func:`rasterize` validates and coerces its inputs once, allocates the
+buffers, and runs the kernels of :mod:`surfcli.kernels.raster` on a thread
+pool: vertex ranges, then face ranges, then horizontal screen bands.  No two
+concurrent pieces write the same output element, so the result is identical
+for every thread count.
+
+Conventions (written down once, tested in tests/test_raster.py):
+
+* clip space is OpenGL's: the visible volume is -w <= x, y, z <= w;
+* pixel (column i, row j), row 0 at the top, is the sample at NDC
+  x = 2 (i + 0.5) / W - 1, y = 1 - 2 (j + 0.5) / H;
+* vertices are snapped to 1/256 pixel; coverage follows the top-left rule;
+* depth is NDC z = z_clip / w_clip, linear in screen space; the buffer is
+  cleared to +inf and a fragment is kept only where its depth is strictly
+  smaller (ties keep the first triangle in face order);
+* varyings are interpolated perspective-correctly;
+* front faces are counter-clockwise in NDC; ``prim`` holds 2 * face + back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .workers import Workers, chunks
+
+MAX_SIDE = 1 << 18          # the fixed-point range of the kernels allows this many pixels a side
+CULL_MODES = {"none": 0, "back": 1, "front": 2}
+
+
+@dataclass
+class RasterResult:
+    depth: np.ndarray            # (H, W) float32 NDC z, +inf where empty
+    prim: np.ndarray             # (H, W) int32, 2 * face + back, -1 where empty
+    varyings: np.ndarray         # (H, W, K) float32, 0 where empty
+    count: np.ndarray | None     # (H, W) int32 fragments per pixel, when asked for
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def height(self) -> int:
+        return self.depth.shape[0]
+
+    @property
+    def width(self) -> int:
+        return self.depth.shape[1]
+
+
+def new_target(width: int, height: int, n_varyings: int = 0, count: bool = False) -> RasterResult:
+    """Cleared buffers to draw into (several draws may share one target)."""
+    return RasterResult(
+        depth=np.full((height, width), np.inf, dtype=np.float32),
+        prim=np.full((height, width), -1, dtype=np.int32),
+        varyings=np.zeros((height, width, n_varyings), dtype=np.float32),
+        count=np.zeros((height, width), dtype=np.int32) if count else None,
+        stats={"triangles": 0, "culled": 0, "clipped": 0, "drawn": 0, "fragments": 0},
+    )
+
+
+def _as_varyings(v, n, name):
+    if v is None:
+        return np.zeros((n, 0), dtype=np.float32)
+    v = np.ascontiguousarray(v, dtype=np.float32)
+    if v.ndim == 1:
+        v = v.reshape(n, 1) if len(v) == n else v
+    if v.ndim != 2 or v.shape[0] != n:
+        raise ValueError(f"{name} must have shape (n_vertices, K), got {v.shape}")
+    return v
+
+
+def _band_height(height: int, threads: int) -> int:
+    return int(min(32, max(8, -(-height // (16 * threads)))))
+
+
+def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back=None,
+              cull: str = "none", depth_test: bool = True, count: bool = False,
+              threads: int | None = None, target: RasterResult | None = None,
+              workers: Workers | None = None) -> RasterResult:
+    """Rasterize triangles given in clip space.
+
+    Parameters
+    ----------
+    clip : (n, 4) float64
+        Clip-space vertex positions.
+    faces : (m, 3) int32
+        Vertex indices; counter-clockwise in NDC is front-facing.
+    width, height : int
+        Buffer size in pixels (samples).
+    varyings : (n, K) float32, optional
+        Per-vertex attributes, interpolated perspective-correctly.
+    varyings_back : (n, K) float32, optional
+        Attributes used by back-facing triangles (default: ``varyings``).
+    cull : "none" | "back" | "front"
+    depth_test : bool
+        False writes every fragment (last wins).
+    count : bool
+        Also count the fragments generated at every pixel (before the depth
+        test) into ``result.count``: the watertightness check.
+    threads : int, optional
+        Thread count (default: every usable core).
+    target : RasterResult, optional
+        Existing buffers to draw into (multi-pass rendering).
+
+    Returns
+    -------
+    RasterResult
+    """
+    from .kernels import raster as kr
+
+    clip = np.ascontiguousarray(clip, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    if clip.ndim != 2 or clip.shape[1] != 4:
+        raise ValueError(f"clip must have shape (n, 4), got {clip.shape}")
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise ValueError(f"faces must have shape (m, 3), got {faces.shape}")
+    width = int(width)
+    height = int(height)
+    if not (1 <= width <= MAX_SIDE and 1 <= height <= MAX_SIDE):
+        raise ValueError(f"buffer size {width}x{height} is outside 1..{MAX_SIDE} a side")
+    if cull not in CULL_MODES:
+        raise ValueError(f"cull must be one of {', '.join(CULL_MODES)}, got {cull!r}")
+    n = len(clip)
+    m = len(faces)
+    if m and (faces.min() < 0 or faces.max() >= n):
+        raise ValueError("face indices out of range")
+    var_f = _as_varyings(varyings, n, "varyings")
+    var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
+    if var_b.shape != var_f.shape:
+        raise ValueError("varyings_back must have the same shape as varyings")
+    K = var_f.shape[1]
+
+    if target is None:
+        target = new_target(width, height, K, count)
+    elif target.depth.shape != (height, width) or target.varyings.shape[2] != K:
+        raise ValueError("target buffers do not match the size or varying count")
+    if count and target.count is None:
+        target.count = np.zeros((height, width), dtype=np.int32)
+
+    own = workers is None
+    workers = workers or Workers(threads)
+    try:
+        stats = _run(kr, clip, faces, width, height, var_f, var_b, CULL_MODES[cull],
+                     depth_test, count, target, workers)
+    finally:
+        if own:
+            workers.close()
+    for key, value in stats.items():
+        target.stats[key] = target.stats.get(key, 0) + value
+    return target
+
+
+def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, workers):
+    n = len(clip)
+    m = len(faces)
+    T = workers.threads
+    gx = max(1.0, float(1 << 19) / W)
+    gy = max(1.0, float(1 << 19) / H)
+
+    # 1. vertices -> snapped screen positions and outcodes
+    X = np.empty(n, dtype=np.int64)
+    Y = np.empty(n, dtype=np.int64)
+    Z = np.empty(n, dtype=np.float64)
+    IW = np.empty(n, dtype=np.float64)
+    code = np.empty(n, dtype=np.uint8)
+    workers.map(lambda lo, hi: kr._project(clip, W, H, gx, gy, X, Y, Z, IW, code, lo, hi),
+                chunks(n, T))
+
+    # 2. face setup: reject, accept, or mark for clipping
+    tri_v = np.empty((m, 3), dtype=np.int32)
+    tri_prim = np.empty(m, dtype=np.int32)
+    tri_box = np.empty((m, 4), dtype=np.int32)
+    state = np.empty(m, dtype=np.uint8)
+    face_chunks = chunks(m, 4 * T)
+    res = workers.map(lambda lo, hi: kr._setup(faces, code, X, Y, W, H, cull, tri_v, tri_prim,
+                                               tri_box, state, lo, hi), face_chunks)
+    drawn = sum(r[0] for r in res)
+    culled = sum(r[1] for r in res)
+    nclip = sum(r[2] for r in res)
+
+    # 3. clip the faces that cross a plane (rare: serial)
+    sub_start = np.zeros(1, dtype=np.int64)
+    n_sub = 0
+    if nclip:
+        K = var_f.shape[1]
+        out_clip = np.empty((9 * nclip, 4), dtype=np.float64)
+        out_f = np.empty((9 * nclip, K), dtype=np.float32)
+        out_b = np.empty((9 * nclip, K), dtype=np.float32)
+        sub_faces = np.empty((7 * nclip, 3), dtype=np.int32)
+        sub_id = np.empty(7 * nclip, dtype=np.int32)
+        sub_start = np.empty(m + 1, dtype=np.int64)
+        nv, n_sub = kr._clip(faces, state, clip, var_f, var_b, gx, gy, n, out_clip, out_f, out_b,
+                             sub_faces, sub_id, sub_start)
+        if n_sub:
+            Xn = np.empty(nv, dtype=np.int64)
+            Yn = np.empty(nv, dtype=np.int64)
+            Zn = np.empty(nv, dtype=np.float64)
+            IWn = np.empty(nv, dtype=np.float64)
+            coden = np.empty(nv, dtype=np.uint8)
+            kr._project(out_clip[:nv], W, H, gx, gy, Xn, Yn, Zn, IWn, coden, 0, nv)
+            X = np.concatenate([X, Xn])
+            Y = np.concatenate([Y, Yn])
+            Z = np.concatenate([Z, Zn])
+            IW = np.concatenate([IW, IWn])
+            same_back = var_b is var_f
+            var_f = np.concatenate([var_f, out_f[:nv]])
+            var_b = var_f if same_back else np.concatenate([var_b, out_b[:nv]])
+            tri_v = np.concatenate([tri_v, np.empty((n_sub, 3), dtype=np.int32)])
+            tri_prim = np.concatenate([tri_prim, np.empty(n_sub, dtype=np.int32)])
+            tri_box = np.concatenate([tri_box, np.empty((n_sub, 4), dtype=np.int32)])
+            d2, c2 = kr._setup_sub(sub_faces[:n_sub], sub_id[:n_sub], X, Y, W, H, cull,
+                                   tri_v, tri_prim, tri_box, m)
+            drawn += d2
+            culled += c2
+
+    # 4. bin by horizontal band, keeping submission order inside each band
+    band_h = _band_height(H, T)
+    n_bands = -(-H // band_h)
+    counts = np.zeros((len(face_chunks), n_bands), dtype=np.int64)
+    workers.map(lambda c, lo, hi: kr._bin_count(state, sub_start, m, tri_box, band_h, counts[c], lo, hi),
+                [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
+    per_band = counts.sum(axis=0)
+    band_start = np.zeros(n_bands + 1, dtype=np.int64)
+    np.cumsum(per_band, out=band_start[1:])
+    cursor = np.ascontiguousarray(band_start[None, :-1] + np.cumsum(counts, axis=0) - counts)
+    bins = np.empty(int(band_start[-1]), dtype=np.int32)
+    workers.map(lambda c, lo, hi: kr._bin_fill(state, sub_start, m, tri_box, band_h, cursor[c], bins, lo, hi),
+                [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
+
+    # 5. fill each band; heaviest bands first for a better balance
+    cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
+    K = var_f.shape[1]
+
+    def band(b):
+        scratch = np.empty((4, max(K, 1)), dtype=np.float64)
+        return kr._raster_band(b * band_h, min(H, (b + 1) * band_h), bins, band_start[b], band_start[b + 1],
+                               tri_v, tri_prim, tri_box, X, Y, Z, IW, var_f, var_b,
+                               target.depth, target.prim, target.varyings, cnt,
+                               bool(depth_test), bool(count), scratch)
+
+    order = np.argsort(-per_band, kind="stable")
+    frags = workers.map(band, [(int(b),) for b in order if per_band[b] > 0])
+    return {"triangles": m, "culled": culled, "clipped": nclip, "drawn": drawn,
+            "fragments": int(sum(frags))}

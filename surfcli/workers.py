@@ -1,0 +1,66 @@
+"""Thread-count policy and the thread pool that runs nogil kernels on pieces.
+
+Kernels never share output pixels between concurrently running pieces
+(vertex ranges, face ranges, screen bands), so results do not depend on the
+number of threads.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+
+def thread_count(threads: int | None = None) -> int:
+    """Threads to use: the argument, else $SURFCLI_THREADS, else the usable cores."""
+    if threads is None:
+        env = os.environ.get("SURFCLI_THREADS", "").strip()
+        if env:
+            try:
+                threads = int(env)
+            except ValueError:
+                raise ValueError(f"SURFCLI_THREADS must be a whole number, got {env!r}") from None
+    if threads is None:
+        try:
+            threads = len(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            threads = os.cpu_count() or 1
+    if threads < 1:
+        raise ValueError(f"the thread count must be at least 1, got {threads}")
+    return int(threads)
+
+
+def chunks(n: int, parts: int) -> list[tuple[int, int]]:
+    """Split range(n) into at most `parts` contiguous (lo, hi) pieces."""
+    parts = max(1, min(parts, n))
+    step = -(-n // parts) if n else 0
+    return [(lo, min(n, lo + step)) for lo in range(0, n, step)] if n else []
+
+
+class Workers:
+    """Runs callables on `threads` threads (inline when threads == 1)."""
+
+    def __init__(self, threads: int | None = None):
+        self.threads = thread_count(threads)
+        self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def map(self, fn, items):
+        """[fn(*item) for item in items], run concurrently; results in item order."""
+        items = list(items)
+        if self.threads == 1 or len(items) <= 1:
+            return [fn(*it) for it in items]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="surfcli")
+        futures = [self._pool.submit(fn, *it) for it in items]
+        return [f.result() for f in futures]

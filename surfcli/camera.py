@@ -53,7 +53,7 @@ class Camera:
         """(n, 3) float64 world -> (n, 4) float64 clip coordinates."""
         m = self.view_projection()
         with np.errstate(over="ignore", invalid="ignore"):
-            clip = world @ m[:3, :].T
+            clip = world @ m[:, :3].T
             clip += m[:, 3]
         return clip
 

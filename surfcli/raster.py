@@ -107,7 +107,9 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     -------
     RasterResult
     """
-    from .kernels import raster as kr
+    from .kernels import registry
+
+    kr = registry.get()
 
     clip = np.ascontiguousarray(clip, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int32)

@@ -21,8 +21,9 @@ The pipeline (driven by :mod:`surfcli.raster`) is:
    perspective-correct interpolation of any number of varyings.
 
 Coverage rule, in y-down fixed-point screen coordinates: a triangle is oriented
-so that area = (X1-X0)(Y2-Y0) - (Y1-Y0)(X2-X0) > 0 (which is counter-clockwise
-in NDC, i.e. front-facing, before any swap).  For each edge a->b,
+so that area = (X1-X0)(Y2-Y0) - (Y1-Y0)(X2-X0) > 0, i.e. clockwise on the
+screen (before that swap, area > 0 marks a back face: front faces are
+counter-clockwise in NDC, as in OpenGL).  For each edge a->b,
 E(p) = (Xb-Xa)(Py-Ya) - (Yb-Ya)(Px-Xa); a sample is inside when every E > 0,
 or E == 0 on a top edge (Yb == Ya, Xb > Xa) or a left edge (Yb < Ya).
 Pixel (i, j)'s sample is at fixed point (256 i + 128, 256 j + 128).
@@ -132,8 +133,10 @@ def _setup_one(t, face, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri
     tri_box[t, 3] = 0
     if area == 0:
         return 0
+    # area > 0 in y-down screen coordinates is clockwise on screen, which is
+    # clockwise in NDC too: a back face (front faces are counter-clockwise)
     back = 0
-    if area < 0:
+    if area > 0:
         back = 1
     if (cull == CULL_BACK and back == 1) or (cull == CULL_FRONT and back == 0):
         return -1
@@ -157,7 +160,7 @@ def _setup_one(t, face, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri
     if i0 > i1 or j0 > j1:
         return 0
     tri_v[t, 0] = a
-    if back == 1:
+    if area < 0:
         tri_v[t, 1] = c
         tri_v[t, 2] = b
     else:

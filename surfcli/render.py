@@ -1,0 +1,295 @@
+"""The render pipeline: mesh + settings -> camera, lighting, raster, resolve -> Frame.
+
+:func:`render` is the one call the CLI and the Python API make.  It
+
+1. frames a camera (unless one is given) and resolves the lights;
+2. shades (``shade`` timing): per-vertex lit colours for Gouraud, per-face
+   colours for flat, the true colours for ``none``;
+3. rasterizes (``raster`` timing: transform to clip space, clipping, setup and
+   filling of the z-buffer) at aa x aa samples per pixel;
+4. resolves the samples into an 8-bit image (``resolve`` timing).
+
+The eye-space depth map is computed on first access of :attr:`Frame.depth`,
+from the sample at each pixel centre (for an even ``aa`` that needs one more
+depth-only pass at one sample per pixel).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import DEFAULT_AZIMUTH, DEFAULT_ELEVATION, DEFAULT_FOV, Camera, frame
+from .mesh import Mesh, MeshError, drop_bad_faces
+from .workers import Workers, chunks
+
+SHADES = ("gouraud", "flat", "none")
+DEFAULT_COLOR = (0.36, 0.61, 0.84)
+DEFAULT_BACKGROUND = (1.0, 1.0, 1.0)
+DEFAULT_SIZE = (800, 600)
+DEFAULT_AA = 3
+DEFAULT_MEMORY_BUDGET = 4 << 30        # bytes; $SURFCLI_MAX_MEMORY or max_memory= raise it
+
+
+class BudgetError(ValueError):
+    """The buffers a render needs would exceed the memory budget."""
+
+
+@dataclass
+class RenderSettings:
+    size: tuple[int, int] = DEFAULT_SIZE            # (width, height); a camera's size wins
+    shade: str = "gouraud"
+    aa: int = DEFAULT_AA
+    azimuth: float = DEFAULT_AZIMUTH
+    elevation: float = DEFAULT_ELEVATION
+    fov: float = DEFAULT_FOV
+    ortho: bool = False
+    zoom: float = 1.0
+    camera: Camera | None = None
+    lights: tuple | None = None                       # None: shading.default_lights()
+    color: tuple | None = None                        # None: the mesh's vertex colours, else DEFAULT_COLOR
+    back_color: tuple | None = None                   # None: the same as color
+    background: tuple = DEFAULT_BACKGROUND
+    cull: str = "none"
+    threads: int | None = None
+    max_memory: int | None = None                     # None: $SURFCLI_MAX_MEMORY or DEFAULT_MEMORY_BUDGET
+
+    def image_size(self) -> tuple[int, int]:
+        if self.camera is not None:
+            return self.camera.width, self.camera.height
+        return int(self.size[0]), int(self.size[1])
+
+
+@dataclass
+class Frame:
+    color: np.ndarray                  # (H, W, 3) uint8
+    camera: Camera
+    mesh: Mesh                         # the triangles as rasterized (world space, before culling)
+    vertex_colors: np.ndarray | None   # (n, 3) float32 outer-side Gouraud colours, if Gouraud
+    timings: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+    _depth_ndc: object = None          # callable -> (H, W) float32 NDC depth at pixel centres
+    _depth: np.ndarray | None = None
+
+    @property
+    def depth(self) -> np.ndarray:
+        """(H, W) float32 eye-space depth (-z_eye) at pixel centres, +inf where empty."""
+        if self._depth is None:
+            t = time.perf_counter()
+            self._depth = self.camera.eye_depth(self._depth_ndc())
+            self.timings["depth"] = time.perf_counter() - t
+        return self._depth
+
+    def save(self, path) -> None:
+        from .output import check_output_path, IMAGE_FORMATS, write_image
+        write_image(check_output_path(path, IMAGE_FORMATS), self.color)
+
+
+def memory_budget(settings: RenderSettings) -> int:
+    if settings.max_memory is not None:
+        return int(settings.max_memory)
+    env = os.environ.get("SURFCLI_MAX_MEMORY", "").strip()
+    if env:
+        return parse_bytes(env)
+    return DEFAULT_MEMORY_BUDGET
+
+
+def parse_bytes(text: str) -> int:
+    """'512M', '4G', '1.5GiB', '1000000' -> bytes."""
+    t = text.strip().upper().removesuffix("IB").removesuffix("B")
+    mult = 1
+    for suffix, m in (("K", 1 << 10), ("M", 1 << 20), ("G", 1 << 30), ("T", 1 << 40)):
+        if t.endswith(suffix):
+            t, mult = t[:-1], m
+            break
+    try:
+        value = float(t) * mult
+    except ValueError:
+        raise ValueError(f"cannot read {text!r} as a size in bytes (e.g. 512M, 4G)") from None
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"a memory budget must be positive, got {text!r}")
+    return int(value)
+
+
+def estimate_render_bytes(width: int, height: int, aa: int, n_vertices: int, n_faces: int,
+                          n_varyings: int = 3) -> int:
+    """Peak bytes of the buffers a render allocates (samples, vertices, triangles)."""
+    samples = width * aa * height * aa
+    per_sample = 4 + 4 + 4 * n_varyings           # depth, prim, varyings
+    per_vertex = 8 * 3 + 8 * 4 + 8 * 4 + 4 * 2 * n_varyings + 4 * 3 + 1
+    per_face = 4 * 3 + 12 + 4 + 16 + 1 + 4 * 2 + 12 * 3
+    return samples * per_sample + width * height * 3 + n_vertices * per_vertex + n_faces * per_face
+
+
+def check_budget(width, height, aa, n_vertices, n_faces, settings: RenderSettings) -> None:
+    need = estimate_render_bytes(width, height, aa, n_vertices, n_faces)
+    budget = memory_budget(settings)
+    if need > budget:
+        raise BudgetError(
+            f"this render needs about {_fmt_bytes(need)} of buffers ({width}x{height} pixels, "
+            f"aa {aa}, {n_faces} triangles), over the budget of {_fmt_bytes(budget)}; "
+            "raise it with --max-memory or SURFCLI_MAX_MEMORY")
+
+
+def _fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
+        if n < 1024 or unit == "EiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n} B"
+
+
+def bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centre (3,) float64, radius) of the finite rows of points (k, 3): bbox centre."""
+    pts = points[np.isfinite(points).all(axis=1)]
+    lo = pts.min(axis=0)
+    hi = pts.max(axis=0)
+    c = 0.5 * (lo + hi)
+    r = float(np.sqrt(((pts - c) ** 2).sum(axis=1).max()))
+    return c, (r if r > 0 else 1.0)
+
+
+def _base_colors(mesh: Mesh, settings: RenderSettings):
+    """True colours (front, back): each (3,) or (n, 3) float64."""
+    if settings.color is not None:
+        front = np.asarray(settings.color, dtype=np.float64)
+    elif mesh.colors is not None:
+        front = mesh.colors[:, :3].astype(np.float64) / 255.0
+    else:
+        front = np.asarray(DEFAULT_COLOR, dtype=np.float64)
+    back = front if settings.back_color is None else np.asarray(settings.back_color, dtype=np.float64)
+    return front, back
+
+
+def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings):
+    """Gouraud: per-vertex lit colours, (n, 3) float32 for the outer and inner side."""
+    from .shading import apparent_color, default_lights, light_intensity, resolve_lights
+    used = mesh.vertices[mesh.faces.ravel()]
+    center, radius = bounding_sphere(used)
+    lights = resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
+    normals = mesh.vertex_normals()
+    verts = np.where(np.isfinite(mesh.vertices), mesh.vertices, 0.0)
+    outer, inner = light_intensity(verts, normals, lights)
+    front, back = _base_colors(mesh, settings)
+    return apparent_color(outer, front), apparent_color(inner, back)
+
+
+def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings):
+    """Flat: one lit colour per face and side, (m, 3) float32 each, from the seed's face normal."""
+    from .shading import apparent_color, default_lights, light_intensity, resolve_lights
+    used = mesh.vertices[mesh.faces.ravel()]
+    center, radius = bounding_sphere(used)
+    lights = resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
+    f = mesh.faces
+    centroids = (mesh.vertices[f[:, 0]] + mesh.vertices[f[:, 1]] + mesh.vertices[f[:, 2]]) / 3.0
+    outer, inner = light_intensity(centroids, mesh.face_normals(), lights)
+    front, back = _base_colors(mesh, settings)
+    if front.ndim == 2:
+        front = (front[f[:, 0]] + front[f[:, 1]] + front[f[:, 2]]) / 3.0
+    if back.ndim == 2:
+        back = (back[f[:, 0]] + back[f[:, 1]] + back[f[:, 2]]) / 3.0
+    return apparent_color(outer, front), apparent_color(inner, back)
+
+
+def validate_settings(settings: RenderSettings) -> None:
+    if settings.shade not in SHADES:
+        raise ValueError(f"shade must be one of {', '.join(SHADES)}, got {settings.shade!r}")
+    if int(settings.aa) != settings.aa or settings.aa < 1:
+        raise ValueError(f"aa must be a whole number >= 1, got {settings.aa!r}")
+    w, h = settings.image_size()
+    if w < 1 or h < 1:
+        raise ValueError(f"image size must be at least 1x1, got {w}x{h}")
+    if not (0 < settings.fov < 180):
+        raise ValueError(f"fov must be between 0 and 180 degrees, got {settings.fov!r}")
+    if not (math.isfinite(settings.zoom) and settings.zoom > 0):
+        raise ValueError(f"zoom must be a positive number, got {settings.zoom!r}")
+    for name in ("azimuth", "elevation"):
+        if not math.isfinite(getattr(settings, name)):
+            raise ValueError(f"{name} must be finite")
+
+
+def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
+    """Render a mesh into a :class:`Frame` (see the module docstring)."""
+    from . import raster
+    from .kernels import registry, warm
+    from .kernels.resolve import MODE_CONSTANT, MODE_FACE, MODE_VARYINGS
+
+    settings = settings or RenderSettings()
+    validate_settings(settings)
+    timings: dict = {}
+    compiled, seconds = warm.ensure_compiled()
+    if seconds is not None:
+        timings["compile" if compiled else "jit-load"] = seconds
+
+    faces = drop_bad_faces(mesh.vertices, mesh.faces)
+    if len(faces) == 0:
+        raise MeshError("nothing to draw: no valid triangles")
+    if len(faces) != mesh.n_faces:
+        mesh = mesh.with_(faces=faces)
+    aa = int(settings.aa)
+    width, height = settings.image_size()
+    check_budget(width, height, aa, mesh.n_vertices, mesh.n_faces, settings)
+
+    camera = settings.camera
+    if camera is None:
+        camera = frame(mesh.vertices[np.unique(mesh.faces)], width, height, settings.azimuth,
+                       settings.elevation, settings.fov, settings.ortho, settings.zoom)
+
+    t = time.perf_counter()
+    vertex_colors = None
+    face_f = face_b = np.zeros((1, 3), dtype=np.float32)
+    var_f = var_b = None
+    front, back = _base_colors(mesh, settings)
+    if settings.shade == "gouraud":
+        var_f, var_b = shade_vertices(mesh, camera, settings)
+        vertex_colors = var_f
+        mode = MODE_VARYINGS
+    elif settings.shade == "flat":
+        face_f, face_b = shade_faces(mesh, camera, settings)
+        mode = MODE_FACE
+    elif front.ndim == 2 or back.ndim == 2:
+        n = mesh.n_vertices
+        var_f = np.ascontiguousarray(np.broadcast_to(front, (n, 3)), dtype=np.float32)
+        var_b = np.ascontiguousarray(np.broadcast_to(back, (n, 3)), dtype=np.float32)
+        mode = MODE_VARYINGS
+    else:
+        mode = MODE_CONSTANT
+    timings["shade"] = time.perf_counter() - t
+
+    with Workers(settings.threads) as workers:
+        t = time.perf_counter()
+        clip = camera.world_to_clip(mesh.vertices)
+        target = raster.rasterize(clip, mesh.faces, width * aa, height * aa, var_f,
+                                  None if var_b is var_f else var_b, cull=settings.cull,
+                                  workers=workers)
+        timings["raster"] = time.perf_counter() - t
+
+        t = time.perf_counter()
+        color = np.empty((height, width, 3), dtype=np.uint8)
+        bg = np.asarray(settings.background, dtype=np.float32)
+        cf = np.asarray(front if front.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
+        cb = np.asarray(back if back.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
+        resolve = registry.get()._resolve
+        workers.map(lambda lo, hi: resolve(target.prim, target.varyings, face_f, face_b, cf, cb,
+                                            mode, bg, aa, color, lo, hi),
+                    chunks(height, 4 * workers.threads))
+        timings["resolve"] = time.perf_counter() - t
+
+    samples = target.depth
+
+    def depth_ndc():
+        if aa % 2 == 1:
+            c = aa // 2
+            return np.ascontiguousarray(samples[c::aa, c::aa])
+        one = raster.rasterize(clip, mesh.faces, width, height, cull=settings.cull,
+                               threads=settings.threads)
+        return one.depth
+
+    stats = dict(target.stats)
+    stats["vertices"] = mesh.n_vertices
+    return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
+                 timings=timings, stats=stats, _depth_ndc=depth_ndc)

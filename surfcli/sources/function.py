@@ -1,0 +1,86 @@
+"""Function graphs z = f(x, y) and parametric surfaces (u, v) -> (x, y, z) as meshes.
+
+Both sample their expressions on a regular grid (vectorised numpy, float64)
+and split every grid cell into two triangles with the winding of
+:func:`surfcli.mesh.grid_faces`, so the outer side of a graph faces +z and
+that of a parametric surface is the side of x_u x x_v.  Grid points where an
+expression is undefined (NaN or inf) leave holes: the triangles that touch
+them are dropped, as gnuplot does with undefined values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mesh import Mesh, MeshError, averaged_vertex_normals, drop_bad_faces, grid_faces
+from .expression import Expression, compile_expression
+
+DEFAULT_RANGE = (-5.0, 5.0)
+DEFAULT_GRID = (150, 150)
+
+
+def _axis(rng, count):
+    a, b = float(rng[0]), float(rng[1])
+    return np.linspace(a, b, int(count))
+
+
+def _finish(vertices, rows, cols, name, weld=False) -> Mesh:
+    faces = drop_bad_faces(vertices, grid_faces(rows, cols))
+    if len(faces) == 0:
+        raise MeshError("nothing to draw: the expression is undefined (NaN or inf) everywhere on the grid")
+    cross = _cross(vertices, faces)
+    if weld:
+        normals = _welded_normals(vertices, faces, cross)
+    else:
+        normals = averaged_vertex_normals(vertices, faces, cross)
+    return Mesh(vertices, faces, normals=normals, grid=(rows, cols), name=name)
+
+
+def _cross(vertices, faces):
+    p1 = vertices[faces[:, 0]]
+    return np.cross(vertices[faces[:, 1]] - p1, vertices[faces[:, 2]] - p1)
+
+
+def _welded_normals(vertices, faces, cross):
+    """Average normals over vertices at the same position (seams, poles)."""
+    finite = np.isfinite(vertices).all(axis=1)
+    scale = float(np.abs(vertices[finite]).max()) if finite.any() else 1.0
+    q = np.round(np.where(finite[:, None], vertices, 0.0) / (scale * 1e-9 + 1e-300))
+    _, group = np.unique(q, axis=0, return_inverse=True)
+    group = group.ravel()
+    n_groups = int(group.max()) + 1
+    normals = averaged_vertex_normals(np.zeros((n_groups, 3)), group[faces].astype(np.int32), cross)
+    return normals[group]
+
+
+def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT_GRID) -> Mesh:
+    """The graph of z = expr(x, y) sampled on grid = (nx, ny) points.
+
+    Vertex (row r, column c) is (x_c, y_r, f(x_c, y_r)).
+    """
+    f = expr if isinstance(expr, Expression) else compile_expression(expr, ("x", "y"))
+    nx, ny = grid
+    xs = _axis(x, nx)
+    ys = _axis(y, ny)
+    X, Y = np.meshgrid(xs, ys)
+    Z = f(x=X, y=Y)
+    vertices = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+    return _finish(vertices, ny, nx, f"z = {f.text}")
+
+
+def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
+               u=(0.0, 1.0), v=(0.0, 1.0), grid=DEFAULT_GRID) -> Mesh:
+    """The surface (u, v) -> (xe, ye, ze) sampled on grid = (nu, nv) points.
+
+    Vertex (row r, column c) is at (u_c, v_r).  Coincident grid points (the
+    seam of a closed surface, a pole) share one averaged normal.
+    """
+    fns = [e if isinstance(e, Expression) else compile_expression(e, ("u", "v")) for e in (xe, ye, ze)]
+    nu, nv = grid
+    us = _axis(u, nu)
+    vs = _axis(v, nv)
+    U, V = np.meshgrid(us, vs)
+    vertices = np.stack([fn(u=U, v=V).ravel() for fn in fns], axis=1)
+    bad = ~np.isfinite(vertices).all(axis=1)
+    vertices[bad] = np.nan
+    return _finish(vertices, nv, nu, "({}, {}, {})".format(*(fn.text for fn in fns)), weld=True)

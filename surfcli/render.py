@@ -85,8 +85,8 @@ class Frame:
         return self._depth
 
     def save(self, path) -> None:
-        from .output import check_output_path, IMAGE_FORMATS, write_image
-        write_image(check_output_path(path, IMAGE_FORMATS), self.color)
+        from .output import check_output_path, write_image
+        write_image(check_output_path(path, "image"), self.color)
 
 
 def memory_budget(settings: RenderSettings) -> int:

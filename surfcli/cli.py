@@ -1,0 +1,423 @@
+"""The command line: click options -> RenderSettings -> one library call -> files.
+
+Commands: ``plot`` (z = f(x, y)), ``param`` ((u, v) -> (x, y, z)) and
+``render`` (mesh files).  Option values are parsed and validated here, so bad
+input ends as a one-line usage error (exit status 2); failures while loading,
+rendering or writing end as a one-line error with exit status 1.  ``--debug``
+shows the traceback of an unexpected error instead.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import click
+from click.core import ParameterSource
+
+from . import __version__
+
+CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+# ---------------------------------------------------------------------------
+# parameter types
+
+class SizeType(click.ParamType):
+    name = "WxH"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        from .api import parse_size
+        try:
+            w, h = parse_size(value)
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+        if w < 1 or h < 1:
+            self.fail(f"width and height must be at least 1, got {value!r}", param, ctx)
+        return w, h
+
+
+class GridType(SizeType):
+    name = "NxM"
+
+    def convert(self, value, param, ctx):
+        n, m = super().convert(value, param, ctx)
+        if n < 2 or m < 2:
+            self.fail(f"a grid needs at least 2 samples each way, got {value!r}", param, ctx)
+        return n, m
+
+
+class RangeType(click.ParamType):
+    name = "A:B"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        from .sources.expression import ExpressionError, parse_range
+        try:
+            a, b = parse_range(value)
+        except ExpressionError as exc:
+            self.fail(_expr_message(exc), param, ctx)
+        if not (math.isfinite(a) and math.isfinite(b)):
+            self.fail(f"the range {value!r} is not finite ({a}:{b})", param, ctx)
+        if a == b:
+            self.fail(f"the range {value!r} is empty", param, ctx)
+        return a, b
+
+
+class ExprType(click.ParamType):
+    name = "EXPR"
+
+    def __init__(self, variables):
+        self.variables = variables
+
+    def convert(self, value, param, ctx):
+        from .sources.expression import Expression, ExpressionError, compile_expression
+        if isinstance(value, Expression):
+            return value
+        try:
+            return compile_expression(value, self.variables)
+        except ExpressionError as exc:
+            self.fail(_expr_message(exc), param, ctx)
+
+
+class ColorType(click.ParamType):
+    name = "COLOR"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        from .colors import parse_color
+        try:
+            return tuple(float(c) for c in parse_color(value))
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+class LightType(click.ParamType):
+    name = "SPEC"
+
+    def convert(self, value, param, ctx):
+        from .shading import Light, parse_light
+        if isinstance(value, Light):
+            return value
+        try:
+            return parse_light(value)
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+class BytesType(click.ParamType):
+    name = "SIZE"
+
+    def convert(self, value, param, ctx):
+        from .render import parse_bytes
+        try:
+            return parse_bytes(str(value))
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+def _expr_message(exc) -> str:
+    caret = exc.caret()
+    return f"{exc}\n{caret}" if caret else str(exc)
+
+
+# ---------------------------------------------------------------------------
+# commands that accept expressions beginning with '-'
+
+class ExprCommand(click.Command):
+    """A command whose positional arguments may start with '-' (``plot "-x^2-y^2"``).
+
+    Before click parses, every token that is neither a known option nor the
+    value of one is moved behind a ``--``, so it can only be an argument.
+    """
+
+    def parse_args(self, ctx, args):
+        takes_value = {}
+        for p in self.get_params(ctx):
+            if isinstance(p, click.Option):
+                for name in p.opts + p.secondary_opts:
+                    takes_value[name] = 0 if (p.is_flag or p.count) else p.nargs
+        options, positional = [], []
+        i = 0
+        while i < len(args):
+            tok = args[i]
+            if tok == "--":
+                positional.extend(args[i + 1:])
+                break
+            name = tok.split("=", 1)[0] if tok.startswith("--") else tok
+            if name in takes_value:
+                n = 0 if "=" in tok and tok.startswith("--") else takes_value[name]
+                options.extend(args[i:i + 1 + n])
+                i += 1 + n
+                continue
+            if tok.startswith("-") and len(tok) > 2 and tok[:2] in takes_value and not tok.startswith("--"):
+                options.append(tok)          # a short option with its value attached: -oout.png
+                i += 1
+                continue
+            if tok.startswith("--") and len(tok) > 2:
+                options.append(tok)          # unknown long option: let click report it
+                i += 1
+                continue
+            positional.append(tok)
+            i += 1
+        return super().parse_args(ctx, options + (["--"] + positional if positional else []))
+
+
+# ---------------------------------------------------------------------------
+# shared options
+
+CAMERA_OPTIONS = ("size", "azimuth", "elevation", "fov", "ortho", "zoom")
+
+
+def render_options(fn):
+    opts = [
+        click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+                     help="Image file to write (.png .jpg .bmp .tif .webp).  [default: plot.png, "
+                          "param.png, or the mesh file's name with .png]"),
+        click.option("--size", type=SizeType(), default="800x600", show_default=True,
+                     help="Image size in pixels."),
+        click.option("--shade", type=click.Choice(["gouraud", "flat", "none"]), default="gouraud",
+                     show_default=True, help="Gouraud (smooth, per vertex), flat (per triangle) or none (unlit)."),
+        click.option("--aa", type=click.IntRange(min=1), default=3, show_default=True,
+                     help="N x N supersampling; 1 = one sample at each pixel centre."),
+        click.option("--azimuth", type=float, default=-60.0, show_default=True,
+                     help="Camera angle around the vertical axis, degrees (as matplotlib's view_init)."),
+        click.option("--elevation", type=float, default=30.0, show_default=True,
+                     help="Camera angle above the horizontal plane, degrees."),
+        click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=30.0,
+                     show_default=True, help="Vertical field of view, degrees (perspective)."),
+        click.option("--ortho", is_flag=True, help="Orthographic instead of perspective projection."),
+        click.option("--zoom", type=click.FloatRange(0, min_open=True), default=1.0, show_default=True,
+                     help="Enlarge (>1) or shrink (<1) the framed picture."),
+        click.option("--camera", "camera_in", type=click.Path(exists=True, dir_okay=False), default=None,
+                     help="Read the camera (and image size) from a JSON file."),
+        click.option("--camera-out", type=click.Path(dir_okay=False), default=None,
+                     help="Write the camera used to a JSON file."),
+        click.option("--light", "lights", type=LightType(), multiple=True,
+                     help="A light (repeatable): 'ambient 0.2', 'directional dir=-1,1,2 intensity=0.7', "
+                          "'point pos=3,3,5 space=world', 'parallel-point dir=0,0,1 at=0,0,4'.  "
+                          "Directions point toward the light; space=camera (default) or world."),
+        click.option("--color", type=ColorType(), default=None,
+                     help="Outer side's colour: a name, #rrggbb or R,G,B in 0..1.  [default: the "
+                          "file's vertex colours, else #5c9bd6]"),
+        click.option("--back-color", type=ColorType(), default=None,
+                     help="Inner side's colour.  [default: the same as --color]"),
+        click.option("--background", type=ColorType(), default="white", show_default=True,
+                     help="Background colour."),
+        click.option("--cull", type=click.Choice(["none", "back", "front"]), default="none",
+                     show_default=True, help="Drop back- or front-facing triangles."),
+        click.option("--depth-out", type=click.Path(dir_okay=False), default=None,
+                     help="Write eye-space depth (float32 .npy, +inf where empty)."),
+        click.option("--mesh-out", type=click.Path(dir_okay=False), default=None,
+                     help="Write the rasterized triangles (.ply .obj .stl .tri), with Gouraud colours."),
+        click.option("--timings", is_flag=True, help="Print 'stage: seconds' lines on stderr."),
+        click.option("--threads", type=click.IntRange(min=1), default=None,
+                     help="Threads to use.  [default: every core, or $SURFCLI_THREADS]"),
+        click.option("--max-memory", type=BytesType(), default=None,
+                     help="Memory budget for buffers, e.g. 8G.  [default: 4G, or $SURFCLI_MAX_MEMORY]"),
+        click.option("--debug", is_flag=True, help="Show the Python traceback of an unexpected error."),
+    ]
+    for opt in reversed(opts):
+        fn = opt(fn)
+    return fn
+
+
+class SurfcliError(click.ClickException):
+    """A failure while loading, rendering or writing: exit status 1."""
+    exit_code = 1
+
+
+def _known_errors():
+    from .camera import CameraError
+    from .mesh import MeshError
+    from .output import OutputError
+    from .render import BudgetError
+    from .sources.expression import ExpressionError
+    return (CameraError, MeshError, OutputError, BudgetError, ExpressionError, MemoryError)
+
+
+def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=()):
+    from . import api
+    from .output import check_output_path
+
+    if opts["camera_in"]:
+        clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS
+                 if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE]
+        if clash:
+            raise click.UsageError(f"--camera sets the view and image size; it cannot be combined with "
+                                   f"{', '.join(clash)}")
+    outputs = {
+        "image": (opts["output"] or default_output, "image", "--output"),
+        "depth": (opts["depth_out"], "depth", "--depth-out"),
+        "mesh": (opts["mesh_out"], "mesh", "--mesh-out"),
+        "camera": (opts["camera_out"], "json", "--camera-out"),
+    }
+    paths = {}
+    for key, (path, kind_name, option) in outputs.items():
+        if path is None:
+            continue
+        try:
+            p = check_output_path(path, kind_name)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint=option) from None
+        for src in inputs:
+            if p.exists() and Path(src).exists() and p.resolve() == Path(src).resolve():
+                raise click.BadParameter(f"{path}: would overwrite the input file", param_hint=option)
+        paths[key] = p
+    seen = {}
+    for key, p in paths.items():
+        r = p.resolve()
+        if r in seen:
+            raise click.UsageError(f"{outputs[seen[r]][2]} and {outputs[key][2]} name the same file {p}")
+        seen[r] = key
+
+    t0 = time.perf_counter()
+    settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
+                    elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
+                    lights=opts["lights"] or None, color=opts["color"], back_color=opts["back_color"],
+                    background=opts["background"], cull=opts["cull"], threads=opts["threads"],
+                    max_memory=opts["max_memory"])
+    if opts["camera_in"]:
+        from .render import memory_budget, RenderSettings
+        budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
+        settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=budget // 16)
+    frame = make_frame(settings)
+    writes = api.save(frame, image=paths.get("image"), depth=paths.get("depth"),
+                      mesh=paths.get("mesh"), camera=paths.get("camera"))
+    if opts["timings"]:
+        timings = {**frame.timings, **writes, "total": time.perf_counter() - t0}
+        for name, seconds in timings.items():
+            click.echo(f"{name}: {seconds:.6f}", err=True)
+
+
+class Group(click.Group):
+    """Turns known failures into one-line errors (exit 1), unexpected ones too unless --debug."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
+        except KeyboardInterrupt:
+            raise click.Abort() from None
+        except _known_errors() as exc:
+            if "--debug" in sys.argv or ctx.meta.get("surfcli.debug"):
+                raise
+            raise SurfcliError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+        except Exception as exc:  # noqa: BLE001 - the last line of defence against tracebacks
+            if "--debug" in sys.argv or ctx.meta.get("surfcli.debug"):
+                raise
+            raise SurfcliError(f"internal error: {type(exc).__name__}: {exc} (run with --debug for details)") from None
+
+
+@click.group(cls=Group, context_settings=CONTEXT)
+@click.version_option(__version__, prog_name="surfcli")
+def cli():
+    """Render surfaces into image files with a z-buffer rasterizer.
+
+    \b
+      surfcli plot "sin(x)*cos(y)" -o surface.png
+      surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi
+      surfcli render bunny.ply --shade flat --azimuth 30
+
+    Run 'surfcli COMMAND --help' for the options of each command.
+    """
+
+
+def _debug(ctx, opts):
+    ctx.meta["surfcli.debug"] = bool(opts.get("debug"))
+
+
+PLOT_EPILOG = """\b
+Examples:
+  surfcli plot "sin(x)*cos(y)" --shade gouraud -o surface.png
+  surfcli plot "-x^2-y^2" --x -2:2 --y -2:2 --grid 80x80
+  surfcli plot "exp(-(x^2+y^2)/4)*cos(2*x)" --azimuth 30 --elevation 45 --size 1280x960
+  surfcli plot "log(x^2+y^2)" --shade flat      (undefined points leave holes)
+
+Expressions use x and y, the constants pi and e, + - * / % ** ^ and the functions
+sin cos tan asin acos atan atan2 sinh cosh tanh exp log log10 log2 sqrt abs floor
+ceil min max hypot sign."""
+
+
+@cli.command(cls=ExprCommand, context_settings=CONTEXT, epilog=PLOT_EPILOG)
+@click.argument("expr", type=ExprType(("x", "y")))
+@click.option("--x", "x_range", type=RangeType(), default="-5:5", show_default=True, help="x range.")
+@click.option("--y", "y_range", type=RangeType(), default="-5:5", show_default=True, help="y range.")
+@click.option("--grid", type=GridType(), default="150x150", show_default=True,
+              help="Samples along x and y.")
+@render_options
+@click.pass_context
+def plot(ctx, expr, x_range, y_range, grid, **opts):
+    """Render the graph of z = EXPR(x, y)."""
+    from . import api
+    _debug(ctx, opts)
+    _run(ctx, "plot", "plot.png", lambda s: api.plot(expr, x=x_range, y=y_range, grid=grid, **s), opts)
+
+
+PARAM_EPILOG = """\b
+Examples:
+  surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi
+  surfcli param "cos(u)*cos(v)" "sin(u)*cos(v)" "sin(v)" --u 0:2*pi --v -pi/2:pi/2   (a sphere)
+  surfcli param "u*cos(v)" "u*sin(v)" "v/2" --u -1:1 --v 0:4*pi --back-color orange
+
+The outer side is the side of x_u x x_v; --back-color colours the other side."""
+
+
+@cli.command(cls=ExprCommand, context_settings=CONTEXT, epilog=PARAM_EPILOG)
+@click.argument("x_expr", metavar="XEXPR", type=ExprType(("u", "v")))
+@click.argument("y_expr", metavar="YEXPR", type=ExprType(("u", "v")))
+@click.argument("z_expr", metavar="ZEXPR", type=ExprType(("u", "v")))
+@click.option("--u", "u_range", type=RangeType(), default="0:1", show_default=True, help="u range.")
+@click.option("--v", "v_range", type=RangeType(), default="0:1", show_default=True, help="v range.")
+@click.option("--grid", type=GridType(), default="150x150", show_default=True,
+              help="Samples along u and v.")
+@render_options
+@click.pass_context
+def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
+    """Render the parametric surface (u, v) -> (XEXPR, YEXPR, ZEXPR)."""
+    from . import api
+    _debug(ctx, opts)
+    _run(ctx, "param", "param.png",
+         lambda s: api.param(x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid, **s), opts)
+
+
+RENDER_EPILOG = """\b
+Examples:
+  surfcli render bunny.ply -o bunny.png
+  surfcli render Duck.glb --up y --azimuth 30 --elevation 20
+  surfcli render fandisk.obj --shade flat --size 1920x1080
+
+Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri list.
+--up auto treats glTF/GLB and OBJ as Y-up and the others as Z-up."""
+
+
+@cli.command(context_settings=CONTEXT, epilog=RENDER_EPILOG)
+@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
+              help="The file's up axis.")
+@render_options
+@click.pass_context
+def render(ctx, file, up, **opts):
+    """Render a mesh FILE."""
+    from . import api
+    _debug(ctx, opts)
+    default_output = Path(file).with_suffix(".png").name
+    if Path(default_output).resolve() == Path(file).resolve():
+        default_output = Path(file).stem + "-render.png"
+    _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, **s), opts, inputs=(file,))
+
+
+def main(argv=None):
+    """The console-script entry point."""
+    cli.main(args=argv, prog_name="surfcli")
+
+
+if __name__ == "__main__":
+    main()

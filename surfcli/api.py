@@ -78,9 +78,16 @@ def _check_range(name, rng) -> tuple[float, float]:
     return a, b
 
 
-def _timed_render(mesh: Mesh, settings: RenderSettings, stage: str, seconds: float) -> Frame:
+def _warm() -> dict:
+    """Load (or compile) the kernels before any stage uses them; its timing if it happened."""
+    from .kernels import warm
+    compiled, seconds = warm.ensure_compiled()
+    return {} if seconds is None else {("compile" if compiled else "jit-load"): seconds}
+
+
+def _timed_render(mesh: Mesh, settings: RenderSettings, stage: str, seconds: float, jit: dict) -> Frame:
     frame = render(mesh, settings)
-    frame.timings = {stage: seconds, **frame.timings}
+    frame.timings = {**jit, stage: seconds, **frame.timings}
     return frame
 
 
@@ -88,18 +95,20 @@ def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), **options) ->
     """Render the graph of z = expr(x, y) over x = (a, b), y = (c, d) on grid = (nx, ny) samples."""
     from .sources.function import graph
     settings = settings_from(**options)
+    jit = _warm()
     t = time.perf_counter()
     mesh = graph(expr, _check_range("x", x), _check_range("y", y), _check_grid(grid))
-    return _timed_render(mesh, settings, "mesh", time.perf_counter() - t)
+    return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
 def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), **options) -> Frame:
     """Render the parametric surface (u, v) -> (x, y, z) over u = (a, b), v = (c, d)."""
     from .sources.function import parametric
     settings = settings_from(**options)
+    jit = _warm()
     t = time.perf_counter()
     mesh = parametric(x, y, z, _check_range("u", u), _check_range("v", v), _check_grid(grid))
-    return _timed_render(mesh, settings, "mesh", time.perf_counter() - t)
+    return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
 def load(path, up: str = "auto") -> Mesh:
@@ -111,9 +120,10 @@ def load(path, up: str = "auto") -> Mesh:
 def render_file(path, up: str = "auto", **options) -> Frame:
     """Render a mesh file (any format :func:`load` reads)."""
     settings = settings_from(**options)
+    jit = _warm()
     t = time.perf_counter()
     mesh = load(path, up)
-    return _timed_render(mesh, settings, "load", time.perf_counter() - t)
+    return _timed_render(mesh, settings, "load", time.perf_counter() - t, jit)
 
 
 def render_mesh(mesh: Mesh, **options) -> Frame:

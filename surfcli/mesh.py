@@ -91,7 +91,7 @@ class Mesh:
         """(n, 3) float32 unit vertex normals: the file's, else averaged."""
         if self.normals is not None:
             return self.normals
-        return averaged_vertex_normals(self.vertices, self.faces, self.face_cross())
+        return averaged_vertex_normals(self.vertices, self.faces)
 
     def with_(self, **changes) -> "Mesh":
         return replace(self, **changes)
@@ -106,18 +106,17 @@ def normalize_rows(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def averaged_vertex_normals(vertices, faces, cross) -> np.ndarray:
+def averaged_vertex_normals(vertices, faces) -> np.ndarray:
     """(n, 3) float32: sum of the adjacent faces' cross products, normalised.
 
-    Weighting by the unnormalised cross product is area weighting.
+    Weighting by the unnormalised cross product (P2 - P1) x (P3 - P1) is area
+    weighting.  Vertices no face uses get a zero normal.
     """
-    n = len(vertices)
-    acc = np.zeros((n, 3), dtype=np.float64)
-    flat = faces.ravel()
-    for axis in range(3):
-        w = np.repeat(cross[:, axis], 3)
-        acc[:, axis] = np.bincount(flat, weights=w, minlength=n)
-    return normalize_rows(acc).astype(np.float32)
+    from .kernels import registry
+    out = np.empty((len(vertices), 3), dtype=np.float32)
+    registry.get()._vertex_normals(np.ascontiguousarray(vertices, dtype=np.float64),
+                                   np.ascontiguousarray(faces, dtype=np.int32), out)
+    return out
 
 
 def drop_bad_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

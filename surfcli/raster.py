@@ -70,6 +70,26 @@ def _as_varyings(v, n, name):
     return v
 
 
+def transform(world: np.ndarray, matrix: np.ndarray, threads: int | None = None,
+              workers: Workers | None = None) -> np.ndarray:
+    """(n, 3) float64 points -> (n, 4) float64 = matrix @ [x, y, z, 1] (e.g. world -> clip)."""
+    from .kernels import registry
+    kr = registry.get()
+    world = np.ascontiguousarray(world, dtype=np.float64)
+    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
+    if world.ndim != 2 or world.shape[1] != 3 or matrix.shape != (4, 4):
+        raise ValueError("transform takes (n, 3) points and a (4, 4) matrix")
+    out = np.empty((len(world), 4), dtype=np.float64)
+    own = workers is None
+    workers = workers or Workers(threads)
+    try:
+        workers.map(lambda lo, hi: kr._transform(world, matrix, out, lo, hi), chunks(len(world), workers.threads))
+    finally:
+        if own:
+            workers.close()
+    return out
+
+
 def _band_height(height: int, threads: int) -> int:
     return int(min(32, max(8, -(-height // (16 * threads)))))
 
@@ -161,22 +181,16 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     gy = max(1.0, float(1 << 19) / H)
 
     # 1. vertices -> snapped screen positions and outcodes
-    X = np.empty(n, dtype=np.int64)
-    Y = np.empty(n, dtype=np.int64)
-    Z = np.empty(n, dtype=np.float64)
-    IW = np.empty(n, dtype=np.float64)
+    sv = np.empty((n, 4), dtype=np.float64)
     code = np.empty(n, dtype=np.uint8)
-    workers.map(lambda lo, hi: kr._project(clip, W, H, gx, gy, X, Y, Z, IW, code, lo, hi),
-                chunks(n, T))
+    workers.map(lambda lo, hi: kr._project(clip, W, H, gx, gy, sv, code, lo, hi), chunks(n, T))
 
     # 2. face setup: reject, accept, or mark for clipping
-    tri_v = np.empty((m, 3), dtype=np.int32)
-    tri_prim = np.empty(m, dtype=np.int32)
-    tri_box = np.empty((m, 4), dtype=np.int32)
+    tri = np.empty((m, 8), dtype=np.int32)
     state = np.empty(m, dtype=np.uint8)
     face_chunks = chunks(m, 4 * T)
-    res = workers.map(lambda lo, hi: kr._setup(faces, code, X, Y, W, H, cull, tri_v, tri_prim,
-                                               tri_box, state, lo, hi), face_chunks)
+    res = workers.map(lambda lo, hi: kr._setup(faces, code, sv, W, H, cull, tri, state, lo, hi),
+                      face_chunks)
     drawn = sum(r[0] for r in res)
     culled = sum(r[1] for r in res)
     nclip = sum(r[2] for r in res)
@@ -186,33 +200,25 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     n_sub = 0
     if nclip:
         K = var_f.shape[1]
-        out_clip = np.empty((9 * nclip, 4), dtype=np.float64)
-        out_f = np.empty((9 * nclip, K), dtype=np.float32)
-        out_b = np.empty((9 * nclip, K), dtype=np.float32)
-        sub_faces = np.empty((7 * nclip, 3), dtype=np.int32)
-        sub_id = np.empty(7 * nclip, dtype=np.int32)
+        out_clip = np.empty((10 * nclip, 4), dtype=np.float64)
+        out_f = np.empty((10 * nclip, K), dtype=np.float32)
+        out_b = np.empty((10 * nclip, K), dtype=np.float32)
+        sub_faces = np.empty((8 * nclip, 3), dtype=np.int32)
+        sub_id = np.empty(8 * nclip, dtype=np.int32)
         sub_start = np.empty(m + 1, dtype=np.int64)
         nv, n_sub = kr._clip(faces, state, clip, var_f, var_b, gx, gy, n, out_clip, out_f, out_b,
                              sub_faces, sub_id, sub_start)
         if n_sub:
-            Xn = np.empty(nv, dtype=np.int64)
-            Yn = np.empty(nv, dtype=np.int64)
-            Zn = np.empty(nv, dtype=np.float64)
-            IWn = np.empty(nv, dtype=np.float64)
+            svn = np.empty((nv, 4), dtype=np.float64)
             coden = np.empty(nv, dtype=np.uint8)
-            kr._project(out_clip[:nv], W, H, gx, gy, Xn, Yn, Zn, IWn, coden, 0, nv)
-            X = np.concatenate([X, Xn])
-            Y = np.concatenate([Y, Yn])
-            Z = np.concatenate([Z, Zn])
-            IW = np.concatenate([IW, IWn])
+            kr._project(np.ascontiguousarray(out_clip[:nv]), W, H, gx, gy, svn, coden, 0, nv)
+            sv = np.concatenate([sv, svn])
             same_back = var_b is var_f
             var_f = np.concatenate([var_f, out_f[:nv]])
             var_b = var_f if same_back else np.concatenate([var_b, out_b[:nv]])
-            tri_v = np.concatenate([tri_v, np.empty((n_sub, 3), dtype=np.int32)])
-            tri_prim = np.concatenate([tri_prim, np.empty(n_sub, dtype=np.int32)])
-            tri_box = np.concatenate([tri_box, np.empty((n_sub, 4), dtype=np.int32)])
-            d2, c2 = kr._setup_sub(sub_faces[:n_sub], sub_id[:n_sub], X, Y, W, H, cull,
-                                   tri_v, tri_prim, tri_box, m)
+            tri = np.concatenate([tri, np.empty((n_sub, 8), dtype=np.int32)])
+            d2, c2 = kr._setup_sub(np.ascontiguousarray(sub_faces[:n_sub]), np.ascontiguousarray(sub_id[:n_sub]),
+                                   sv, W, H, cull, tri, m)
             drawn += d2
             culled += c2
 
@@ -220,14 +226,14 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     band_h = _band_height(H, T)
     n_bands = -(-H // band_h)
     counts = np.zeros((len(face_chunks), n_bands), dtype=np.int64)
-    workers.map(lambda c, lo, hi: kr._bin_count(state, sub_start, m, tri_box, band_h, counts[c], lo, hi),
+    workers.map(lambda c, lo, hi: kr._bin_count(state, sub_start, m, tri, band_h, counts[c], lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
     per_band = counts.sum(axis=0)
     band_start = np.zeros(n_bands + 1, dtype=np.int64)
     np.cumsum(per_band, out=band_start[1:])
     cursor = np.ascontiguousarray(band_start[None, :-1] + np.cumsum(counts, axis=0) - counts)
     bins = np.empty(int(band_start[-1]), dtype=np.int32)
-    workers.map(lambda c, lo, hi: kr._bin_fill(state, sub_start, m, tri_box, band_h, cursor[c], bins, lo, hi),
+    workers.map(lambda c, lo, hi: kr._bin_fill(state, sub_start, m, tri, band_h, cursor[c], bins, lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
 
     # 5. fill each band; heaviest bands first for a better balance
@@ -237,8 +243,7 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     def band(b):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)
         return kr._raster_band(b * band_h, min(H, (b + 1) * band_h), bins, band_start[b], band_start[b + 1],
-                               tri_v, tri_prim, tri_box, X, Y, Z, IW, var_f, var_b,
-                               target.depth, target.prim, target.varyings, cnt,
+                               tri, sv, var_f, var_b, target.depth, target.prim, target.varyings, cnt,
                                bool(depth_test), bool(count), scratch)
 
     order = np.argsort(-per_band, kind="stable")

@@ -143,6 +143,13 @@ def _fmt_bytes(n: float) -> str:
     return f"{n} B"
 
 
+def used_vertices(mesh: Mesh) -> np.ndarray:
+    """(k, 3) float64: the vertices that faces use."""
+    used = np.zeros(mesh.n_vertices, dtype=bool)
+    used[mesh.faces.ravel()] = True
+    return mesh.vertices[used]
+
+
 def bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     """(centre (3,) float64, radius) of the finite rows of points (k, 3): bbox centre."""
     pts = points[np.isfinite(points).all(axis=1)]
@@ -165,12 +172,19 @@ def _base_colors(mesh: Mesh, settings: RenderSettings):
     return front, back
 
 
-def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings):
-    """Gouraud: per-vertex lit colours, (n, 3) float32 for the outer and inner side."""
-    from .shading import apparent_color, default_lights, light_intensity, resolve_lights
-    used = mesh.vertices[mesh.faces.ravel()]
-    center, radius = bounding_sphere(used)
-    lights = resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
+def _lights(settings: RenderSettings, camera: Camera, sphere):
+    from .shading import default_lights, resolve_lights
+    center, radius = sphere
+    return resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
+
+
+def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere):
+    """Gouraud: per-vertex lit colours, (n, 3) float32 for the outer and inner side.
+
+    sphere: (centre, radius) of the object, for the lights' automatic values.
+    """
+    from .shading import apparent_color, light_intensity
+    lights = _lights(settings, camera, sphere)
     normals = mesh.vertex_normals()
     verts = np.where(np.isfinite(mesh.vertices), mesh.vertices, 0.0)
     outer, inner = light_intensity(verts, normals, lights)
@@ -178,12 +192,10 @@ def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings):
     return apparent_color(outer, front), apparent_color(inner, back)
 
 
-def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings):
+def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere):
     """Flat: one lit colour per face and side, (m, 3) float32 each, from the seed's face normal."""
-    from .shading import apparent_color, default_lights, light_intensity, resolve_lights
-    used = mesh.vertices[mesh.faces.ravel()]
-    center, radius = bounding_sphere(used)
-    lights = resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
+    from .shading import apparent_color, light_intensity
+    lights = _lights(settings, camera, sphere)
     f = mesh.faces
     centroids = (mesh.vertices[f[:, 0]] + mesh.vertices[f[:, 1]] + mesh.vertices[f[:, 2]]) / 3.0
     outer, inner = light_intensity(centroids, mesh.face_normals(), lights)
@@ -234,10 +246,12 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     width, height = settings.image_size()
     check_budget(width, height, aa, mesh.n_vertices, mesh.n_faces, settings)
 
+    used = used_vertices(mesh)
+    sphere = bounding_sphere(used)
     camera = settings.camera
     if camera is None:
-        camera = frame(mesh.vertices[np.unique(mesh.faces)], width, height, settings.azimuth,
-                       settings.elevation, settings.fov, settings.ortho, settings.zoom)
+        camera = frame(used, width, height, settings.azimuth, settings.elevation, settings.fov,
+                       settings.ortho, settings.zoom)
 
     t = time.perf_counter()
     vertex_colors = None
@@ -245,11 +259,11 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     var_f = var_b = None
     front, back = _base_colors(mesh, settings)
     if settings.shade == "gouraud":
-        var_f, var_b = shade_vertices(mesh, camera, settings)
+        var_f, var_b = shade_vertices(mesh, camera, settings, sphere)
         vertex_colors = var_f
         mode = MODE_VARYINGS
     elif settings.shade == "flat":
-        face_f, face_b = shade_faces(mesh, camera, settings)
+        face_f, face_b = shade_faces(mesh, camera, settings, sphere)
         mode = MODE_FACE
     elif front.ndim == 2 or back.ndim == 2:
         n = mesh.n_vertices
@@ -262,7 +276,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
 
     with Workers(settings.threads) as workers:
         t = time.perf_counter()
-        clip = camera.world_to_clip(mesh.vertices)
+        clip = raster.transform(mesh.vertices, camera.view_projection(), workers=workers)
         target = raster.rasterize(clip, mesh.faces, width * aa, height * aa, var_f,
                                   None if var_b is var_f else var_b, cull=settings.cull,
                                   workers=workers)

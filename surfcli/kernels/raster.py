@@ -49,6 +49,8 @@ OUT_RIGHT = 8
 OUT_BOTTOM = 16
 OUT_TOP = 32
 OUT_BAD = 64                            # non-finite coordinates
+OUT_W = 128                             # w < W_MIN: cannot be projected (e.g. the eye itself)
+W_MIN = 1e-100
 
 # triangle-state values written by _setup
 TRI_EMPTY = 0
@@ -62,13 +64,26 @@ CULL_FRONT = 2
 # Screen positions are kept within +-PIXEL_LIMIT pixels by the guard band, so
 # fixed-point coordinates stay below 2**29 and edge functions below 2**60.
 PIXEL_LIMIT = float(1 << 20)
-MAX_POLY = 12                           # a triangle clipped by 6 planes has <= 9 corners
+MAX_POLY = 12                           # a triangle clipped by 7 planes has <= 10 corners
 
 
 @kernel
-def _project(clip, width, height, gx, gy, X, Y, Z, IW, code, lo, hi):
-    """clip (n,4) f8 -> X, Y (n,) i8 fixed point; Z, IW (n,) f8; code (n,) u1.
+def _transform(world, m, clip, lo, hi):
+    """world (n,3) f8 -> clip (n,4) f8 = m @ [x, y, z, 1] for rows lo:hi."""
+    for v in range(lo, hi):
+        x = world[v, 0]
+        y = world[v, 1]
+        z = world[v, 2]
+        for r in range(4):
+            clip[v, r] = m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
 
+
+@kernel
+def _project(clip, width, height, gx, gy, sv, code, lo, hi):
+    """clip (n,4) f8 -> sv (n,4) f8 = [X, Y, Z, IW]; code (n,) u1 outcodes.
+
+    X, Y are the fixed-point screen position (whole numbers held in float64,
+    exact below 2**53), Z = z_clip / w_clip and IW = 1 / w_clip.
     gx, gy: guard-band half-widths in NDC units (>= 1).
     """
     sx = 0.5 * width
@@ -78,14 +93,14 @@ def _project(clip, width, height, gx, gy, X, Y, Z, IW, code, lo, hi):
         y = clip[v, 1]
         z = clip[v, 2]
         w = clip[v, 3]
-        c = 0
+        sv[v, 0] = 0.0
+        sv[v, 1] = 0.0
+        sv[v, 2] = 0.0
+        sv[v, 3] = 0.0
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
             code[v] = OUT_BAD
-            X[v] = 0
-            Y[v] = 0
-            Z[v] = 0.0
-            IW[v] = 0.0
             continue
+        c = 0
         if z < -w:
             c |= OUT_NEAR
         if z > w:
@@ -98,6 +113,8 @@ def _project(clip, width, height, gx, gy, X, Y, Z, IW, code, lo, hi):
             c |= OUT_BOTTOM
         if y > gy * w:
             c |= OUT_TOP
+        if not (w >= W_MIN):
+            c |= OUT_W
         code[v] = c
         if w > 0.0:
             iw = 1.0 / w
@@ -106,31 +123,30 @@ def _project(clip, width, height, gx, gy, X, Y, Z, IW, code, lo, hi):
             # only vertices that are outside the guard band can exceed this
             px = min(max(px, -PIXEL_LIMIT), PIXEL_LIMIT)
             py = min(max(py, -PIXEL_LIMIT), PIXEL_LIMIT)
-            X[v] = np.int64(math.floor(px * SUBPIXEL + 0.5))
-            Y[v] = np.int64(math.floor(py * SUBPIXEL + 0.5))
-            Z[v] = z * iw
-            IW[v] = iw
-        else:
-            X[v] = 0
-            Y[v] = 0
-            Z[v] = 0.0
-            IW[v] = 0.0
+            sv[v, 0] = math.floor(px * SUBPIXEL + 0.5)
+            sv[v, 1] = math.floor(py * SUBPIXEL + 0.5)
+            sv[v, 2] = z * iw
+            sv[v, 3] = iw
 
 
 @kernel
-def _setup_one(t, face, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri_box):
-    """Orient, cull and bound one triangle; write slot t.  Returns 1 if drawn."""
-    X0 = X[a]
-    Y0 = Y[a]
-    X1 = X[b]
-    Y1 = Y[b]
-    X2 = X[c]
-    Y2 = Y[c]
+def _setup_one(t, face, a, b, c, sv, width, height, cull, tri):
+    """Orient, cull and bound one triangle; write row t of tri.  Returns 1 if drawn.
+
+    tri (T, 8) i4 rows: v0, v1, v2 (oriented so area > 0), prim, x0, y0, x1, y1
+    (inclusive pixel bounds of the centres it may cover; x0 > x1 when empty).
+    """
+    X0 = np.int64(sv[a, 0])
+    Y0 = np.int64(sv[a, 1])
+    X1 = np.int64(sv[b, 0])
+    Y1 = np.int64(sv[b, 1])
+    X2 = np.int64(sv[c, 0])
+    Y2 = np.int64(sv[c, 1])
     area = (X1 - X0) * (Y2 - Y0) - (Y1 - Y0) * (X2 - X0)
-    tri_box[t, 0] = 1
-    tri_box[t, 1] = 1
-    tri_box[t, 2] = 0
-    tri_box[t, 3] = 0
+    tri[t, 4] = 1
+    tri[t, 5] = 1
+    tri[t, 6] = 0
+    tri[t, 7] = 0
     if area == 0:
         return 0
     # area > 0 in y-down screen coordinates is clockwise on screen, which is
@@ -159,23 +175,23 @@ def _setup_one(t, face, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri
         j1 = height - 1
     if i0 > i1 or j0 > j1:
         return 0
-    tri_v[t, 0] = a
+    tri[t, 0] = a
     if area < 0:
-        tri_v[t, 1] = c
-        tri_v[t, 2] = b
+        tri[t, 1] = c
+        tri[t, 2] = b
     else:
-        tri_v[t, 1] = b
-        tri_v[t, 2] = c
-    tri_prim[t] = 2 * face + back
-    tri_box[t, 0] = i0
-    tri_box[t, 1] = j0
-    tri_box[t, 2] = i1
-    tri_box[t, 3] = j1
+        tri[t, 1] = b
+        tri[t, 2] = c
+    tri[t, 3] = 2 * face + back
+    tri[t, 4] = i0
+    tri[t, 5] = j0
+    tri[t, 6] = i1
+    tri[t, 7] = j1
     return 1
 
 
 @kernel
-def _setup(faces, code, X, Y, width, height, cull, tri_v, tri_prim, tri_box, state, lo, hi):
+def _setup(faces, code, sv, width, height, cull, tri, state, lo, hi):
     """Classify and set up faces[lo:hi] into slots lo:hi.
 
     state[f] becomes TRI_DRAW, TRI_EMPTY or TRI_CLIP.  Returns
@@ -193,16 +209,16 @@ def _setup(faces, code, X, Y, width, height, cull, tri_v, tri_prim, tri_box, sta
         cc = code[c]
         if ((ca | cb | cc) & OUT_BAD) != 0 or (ca & cb & cc) != 0:
             state[f] = TRI_EMPTY
-            tri_box[f, 0] = 1
-            tri_box[f, 2] = 0
+            tri[f, 4] = 1
+            tri[f, 6] = 0
             continue
         if (ca | cb | cc) != 0:
             state[f] = TRI_CLIP
-            tri_box[f, 0] = 1
-            tri_box[f, 2] = 0
+            tri[f, 4] = 1
+            tri[f, 6] = 0
             nclip += 1
             continue
-        r = _setup_one(f, f, a, b, c, X, Y, width, height, cull, tri_v, tri_prim, tri_box)
+        r = _setup_one(f, f, a, b, c, sv, width, height, cull, tri)
         if r == 1:
             state[f] = TRI_DRAW
             drawn += 1
@@ -242,7 +258,7 @@ def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
                 poly[k, 4 + d] = var_f[v, d]
                 poly[k, 4 + K + d] = var_b[v, d]
         count = 3
-        for plane in range(6):
+        for plane in range(7):
             # signed distance: inside when >= 0
             for k in range(count):
                 x = poly[k, 0]
@@ -259,8 +275,10 @@ def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
                     dist[k] = gx * w - x
                 elif plane == 4:
                     dist[k] = y + gy * w
-                else:
+                elif plane == 5:
                     dist[k] = gy * w - y
+                else:
+                    dist[k] = w - W_MIN
             out = 0
             for k in range(count):
                 k2 = k + 1
@@ -273,9 +291,37 @@ def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
                         tmp[out, d] = poly[k, d]
                     out += 1
                 if (d1 >= 0.0) != (d2 >= 0.0):
-                    t = d1 / (d1 - d2)
+                    # Interpolate from a canonical end, so that both triangles of
+                    # a shared edge compute the very same point: from the inside
+                    # corner (precise when the outside one is huge), except for
+                    # the w > 0 plane, where the outside corner (e.g. the eye
+                    # itself) is left by a tiny step.
+                    if (d1 >= 0.0) == (plane != 6):
+                        ka = k
+                        kb = k2
+                        t = d1 / (d1 - d2)
+                    else:
+                        ka = k2
+                        kb = k
+                        t = d2 / (d2 - d1)
                     for d in range(D):
-                        tmp[out, d] = poly[k, d] + t * (poly[k2, d] - poly[k, d])
+                        tmp[out, d] = poly[ka, d] + t * (poly[kb, d] - poly[ka, d])
+                    # put the new corner exactly on the plane
+                    w = tmp[out, 3]
+                    if plane == 0:
+                        tmp[out, 2] = -w
+                    elif plane == 1:
+                        tmp[out, 2] = w
+                    elif plane == 2:
+                        tmp[out, 0] = -gx * w
+                    elif plane == 3:
+                        tmp[out, 0] = gx * w
+                    elif plane == 4:
+                        tmp[out, 1] = -gy * w
+                    elif plane == 5:
+                        tmp[out, 1] = gy * w
+                    elif w < W_MIN:
+                        tmp[out, 3] = W_MIN
                     out += 1
             count = out
             for k in range(count):
@@ -304,13 +350,17 @@ def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
 
 
 @kernel
-def _setup_sub(sub_faces, sub_face_id, X, Y, width, height, cull, tri_v, tri_prim, tri_box, offset):
+def _setup_sub(sub_faces, sub_face_id, sv, width, height, cull, tri, offset):
     """Set up clipped sub-triangles into slots offset + s.  Returns (drawn, culled)."""
     drawn = 0
     culled = 0
     for s in range(sub_faces.shape[0]):
+        if not (sv[sub_faces[s, 0], 3] > 0.0 and sv[sub_faces[s, 1], 3] > 0.0 and sv[sub_faces[s, 2], 3] > 0.0):
+            tri[offset + s, 4] = 1
+            tri[offset + s, 6] = 0
+            continue
         r = _setup_one(offset + s, sub_face_id[s], sub_faces[s, 0], sub_faces[s, 1], sub_faces[s, 2],
-                       X, Y, width, height, cull, tri_v, tri_prim, tri_box)
+                       sv, width, height, cull, tri)
         if r == 1:
             drawn += 1
         elif r < 0:
@@ -319,48 +369,48 @@ def _setup_sub(sub_faces, sub_face_id, X, Y, width, height, cull, tri_v, tri_pri
 
 
 @kernel
-def _bin_count(state, sub_start, n_faces, tri_box, band_h, counts, lo, hi):
+def _bin_count(state, sub_start, n_faces, tri, band_h, counts, lo, hi):
     """counts (n_bands,) i8: how many band entries faces[lo:hi] produce."""
     for f in range(lo, hi):
         s = state[f]
         if s == TRI_DRAW:
-            b0 = tri_box[f, 1] // band_h
-            b1 = tri_box[f, 3] // band_h
+            b0 = tri[f, 5] // band_h
+            b1 = tri[f, 7] // band_h
             for b in range(b0, b1 + 1):
                 counts[b] += 1
         elif s == TRI_CLIP:
             for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
-                if tri_box[t, 0] <= tri_box[t, 2]:
-                    b0 = tri_box[t, 1] // band_h
-                    b1 = tri_box[t, 3] // band_h
+                if tri[t, 4] <= tri[t, 6]:
+                    b0 = tri[t, 5] // band_h
+                    b1 = tri[t, 7] // band_h
                     for b in range(b0, b1 + 1):
                         counts[b] += 1
 
 
 @kernel
-def _bin_fill(state, sub_start, n_faces, tri_box, band_h, cursor, bins, lo, hi):
+def _bin_fill(state, sub_start, n_faces, tri, band_h, cursor, bins, lo, hi):
     """Append faces[lo:hi] (and their clipped pieces) to their bands, in order."""
     for f in range(lo, hi):
         s = state[f]
         if s == TRI_DRAW:
-            b0 = tri_box[f, 1] // band_h
-            b1 = tri_box[f, 3] // band_h
+            b0 = tri[f, 5] // band_h
+            b1 = tri[f, 7] // band_h
             for b in range(b0, b1 + 1):
                 bins[cursor[b]] = f
                 cursor[b] += 1
         elif s == TRI_CLIP:
             for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
-                if tri_box[t, 0] <= tri_box[t, 2]:
-                    b0 = tri_box[t, 1] // band_h
-                    b1 = tri_box[t, 3] // band_h
+                if tri[t, 4] <= tri[t, 6]:
+                    b0 = tri[t, 5] // band_h
+                    b1 = tri[t, 7] // band_h
                     for b in range(b0, b1 + 1):
                         bins[cursor[b]] = t
                         cursor[b] += 1
 
 
 @kernel
-def _raster_band(row0, row1, bins, lo, hi, tri_v, tri_prim, tri_box, X, Y, Z, IW,
-                 var_f, var_b, depth, prim, vbuf, cnt, depth_test, do_count, scratch):
+def _raster_band(row0, row1, bins, lo, hi, tri, sv, var_f, var_b, depth, prim, vbuf, cnt,
+                 depth_test, do_count, scratch):
     """Fill triangles bins[lo:hi] into rows [row0, row1) of the buffers.
 
     depth (H,W) f4, prim (H,W) i4, vbuf (H,W,K) f4, cnt (H,W) i4 (used when
@@ -374,24 +424,24 @@ def _raster_band(row0, row1, bins, lo, hi, tri_v, tri_prim, tri_box, X, Y, Z, IW
     a_row = scratch[3]
     for q in range(lo, hi):
         t = bins[q]
-        bx0 = tri_box[t, 0]
-        by0 = tri_box[t, 1]
-        bx1 = tri_box[t, 2]
-        by1 = tri_box[t, 3]
+        bx0 = tri[t, 4]
+        by0 = tri[t, 5]
+        bx1 = tri[t, 6]
+        by1 = tri[t, 7]
         ry0 = max(by0, row0)
         ry1 = min(by1, row1 - 1)
         if ry0 > ry1:
             continue
-        v0 = tri_v[t, 0]
-        v1 = tri_v[t, 1]
-        v2 = tri_v[t, 2]
-        pid = tri_prim[t]
-        X0 = X[v0]
-        Y0 = Y[v0]
-        X1 = X[v1]
-        Y1 = Y[v1]
-        X2 = X[v2]
-        Y2 = Y[v2]
+        v0 = tri[t, 0]
+        v1 = tri[t, 1]
+        v2 = tri[t, 2]
+        pid = tri[t, 3]
+        X0 = np.int64(sv[v0, 0])
+        Y0 = np.int64(sv[v0, 1])
+        X1 = np.int64(sv[v1, 0])
+        Y1 = np.int64(sv[v1, 1])
+        X2 = np.int64(sv[v2, 0])
+        Y2 = np.int64(sv[v2, 1])
         # edge v1->v2 (weight of v0), v2->v0 (v1), v0->v1 (v2)
         A0 = Y1 - Y2
         B0 = X2 - X1
@@ -412,9 +462,9 @@ def _raster_band(row0, row1, bins, lo, hi, tri_v, tri_prim, tri_box, X, Y, Z, IW
         area = E0 + E1 + E2
         inv_area = 1.0 / area
         # plane equations relative to pixel (bx0, ry0)
-        z0 = Z[v0]
-        z1 = Z[v1]
-        z2 = Z[v2]
+        z0 = sv[v0, 2]
+        z1 = sv[v1, 2]
+        z2 = sv[v2, 2]
         fa0 = A0 * SUBPIXEL * inv_area
         fa1 = A1 * SUBPIXEL * inv_area
         fa2 = A2 * SUBPIXEL * inv_area
@@ -428,9 +478,9 @@ def _raster_band(row0, row1, bins, lo, hi, tri_v, tri_prim, tri_box, X, Y, Z, IW
         z_di = z0 * fa0 + z1 * fa1 + z2 * fa2
         z_dj = z0 * fb0 + z1 * fb1 + z2 * fb2
         if K > 0:
-            iw0 = IW[v0]
-            iw1 = IW[v1]
-            iw2 = IW[v2]
+            iw0 = sv[v0, 3]
+            iw1 = sv[v1, 3]
+            iw2 = sv[v2, 3]
             w_base = iw0 * l0 + iw1 * l1 + iw2 * l2
             w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
             w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2

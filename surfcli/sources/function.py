@@ -28,20 +28,14 @@ def _finish(vertices, rows, cols, name, weld=False) -> Mesh:
     faces = drop_bad_faces(vertices, grid_faces(rows, cols))
     if len(faces) == 0:
         raise MeshError("nothing to draw: the expression is undefined (NaN or inf) everywhere on the grid")
-    cross = _cross(vertices, faces)
     if weld:
-        normals = _welded_normals(vertices, faces, cross)
+        normals = _welded_normals(vertices, faces)
     else:
-        normals = averaged_vertex_normals(vertices, faces, cross)
+        normals = averaged_vertex_normals(vertices, faces)
     return Mesh(vertices, faces, normals=normals, grid=(rows, cols), name=name)
 
 
-def _cross(vertices, faces):
-    p1 = vertices[faces[:, 0]]
-    return np.cross(vertices[faces[:, 1]] - p1, vertices[faces[:, 2]] - p1)
-
-
-def _welded_normals(vertices, faces, cross):
+def _welded_normals(vertices, faces):
     """Average normals over vertices at the same position (seams, poles)."""
     finite = np.isfinite(vertices).all(axis=1)
     scale = float(np.abs(vertices[finite]).max()) if finite.any() else 1.0
@@ -49,7 +43,10 @@ def _welded_normals(vertices, faces, cross):
     _, group = np.unique(q, axis=0, return_inverse=True)
     group = group.ravel()
     n_groups = int(group.max()) + 1
-    normals = averaged_vertex_normals(np.zeros((n_groups, 3)), group[faces].astype(np.int32), cross)
+    # the faces re-indexed onto one representative vertex per position
+    first = np.full(n_groups, -1, dtype=np.int64)
+    first[group[::-1]] = np.arange(len(group))[::-1]
+    normals = averaged_vertex_normals(vertices[first], group[faces].astype(np.int32))
     return normals[group]
 
 

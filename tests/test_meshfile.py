@@ -1,0 +1,584 @@
+"""Tests for surfcli.sources.meshfile: reading real and broken mesh files."""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from surfcli.sources import meshfile
+from surfcli.sources.meshfile import SUPPORTED, MeshLoadError, default_up, load_mesh
+
+MESHES = Path("/work/shared/meshes")
+
+
+def sample(name: str) -> Path:
+    p = MESHES / name
+    if not p.exists():
+        pytest.skip(f"sample mesh {name} missing")
+    return p
+
+
+def y_to_z(v: np.ndarray) -> np.ndarray:
+    """The expected up-axis change written out independently: (x, y, z) -> (x, -z, y)."""
+    v = np.asarray(v, dtype=np.float64)
+    return np.column_stack([v[:, 0], -v[:, 2], v[:, 1]])
+
+
+def unit_face_normals(vertices, faces) -> np.ndarray:
+    t = vertices[faces]
+    c = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    return c / np.linalg.norm(c, axis=1, keepdims=True)
+
+
+def signed_volume(vertices, faces) -> float:
+    t = vertices[faces]
+    return float(np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6.0)
+
+
+def trimesh_geometry(path):
+    """What trimesh itself makes of the file, flattened with its own scene code."""
+    import trimesh
+
+    loaded = trimesh.load(str(path), process=False)
+    if isinstance(loaded, trimesh.Scene):
+        if hasattr(loaded, "to_geometry"):
+            return loaded.to_geometry()
+        return loaded.dump(concatenate=True)
+    return loaded
+
+
+def nondegenerate_count(vertices, faces) -> int:
+    t = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
+    c = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    return int((np.einsum("ij,ij->i", c, c) > 0).sum())
+
+
+def ply_header(path: Path) -> tuple[list[str], int]:
+    data = path.read_bytes()
+    end = data.index(b"end_header") + len(b"end_header")
+    end = data.index(b"\n", end) + 1
+    return data[:end].decode("ascii").splitlines(), end
+
+
+# ---------------------------------------------------------------------------
+# the sample meshes
+
+SAMPLES = [
+    ("bunny.ply", "z"), ("fandisk.obj", "y"), ("torus.STL", "z"), ("suzanne.ply", "z"),
+    ("capsule.obj", "y"), ("fuze.obj", "y"), ("cycloidal.ply", "z"), ("Duck.glb", "y"),
+    ("busted.STL", "z"),
+]
+
+
+@pytest.mark.parametrize("name,up", SAMPLES)
+def test_sample_loads_with_trimesh_face_count(name, up):
+    path = sample(name)
+    mesh = load_mesh(path)
+    ref = trimesh_geometry(path)
+    # every non-degenerate triangle trimesh sees survives; degenerate ones are dropped
+    assert mesh.n_faces == nondegenerate_count(ref.vertices, ref.faces)
+    assert mesh.n_faces > 0
+    assert mesh.faces.dtype == np.int32 and mesh.vertices.dtype == np.float64
+    assert mesh.faces.min() >= 0 and mesh.faces.max() < mesh.n_vertices
+    assert np.isfinite(mesh.vertices).all()
+    assert mesh.extras["up"] == up
+    assert mesh.name == name
+    # same surface: total area matches trimesh's (rotation and cleaning keep areas)
+    assert np.linalg.norm(mesh.face_cross(), axis=1).sum() / 2 == pytest.approx(ref.area, rel=1e-5)
+
+
+def test_readme_triangle_counts():
+    # the README's counts; capsule's 200 pole triangles are degenerate and dropped
+    expected = {"bunny.ply": 16301, "fandisk.obj": 5750, "torus.STL": 8700, "suzanne.ply": 968,
+                "fuze.obj": 1000, "cycloidal.ply": 43368, "Duck.glb": 4212, "busted.STL": 3878,
+                "capsule.obj": 10200 - 200}
+    for name, count in expected.items():
+        assert load_mesh(sample(name)).n_faces == count, name
+
+
+def test_duck_scene_node_transform_applied():
+    path = sample("Duck.glb")
+    import trimesh
+
+    scene = trimesh.load(str(path), process=False)
+    assert isinstance(scene, trimesh.Scene)
+    raw = next(iter(scene.geometry.values()))
+    flat = trimesh_geometry(path)
+    # the node transform matters (it scales the duck by 0.01)
+    assert not np.allclose(raw.bounds, flat.bounds, rtol=0.1)
+
+    as_z = load_mesh(path, up="z")
+    np.testing.assert_allclose(as_z.bounds(), flat.bounds, rtol=1e-6, atol=1e-9)
+    as_y = load_mesh(path)                       # auto: glTF is Y-up
+    rotated = y_to_z(flat.vertices)
+    np.testing.assert_allclose(as_y.bounds(), [rotated.min(0), rotated.max(0)], rtol=1e-6, atol=1e-9)
+
+
+def test_duck_normals_transformed_and_unit():
+    mesh = load_mesh(sample("Duck.glb"))
+    assert mesh.normals is not None
+    np.testing.assert_allclose(np.linalg.norm(mesh.normals, axis=1), 1.0, atol=1e-5)
+    # the file's normals agree with the geometry's own (area-averaged) normals
+    t = mesh.vertices[mesh.faces]
+    cross = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    avg = np.zeros_like(mesh.vertices)
+    for corner in range(3):
+        np.add.at(avg, mesh.faces[:, corner], cross)
+    avg /= np.linalg.norm(avg, axis=1, keepdims=True)
+    dots = np.einsum("ij,ij->i", mesh.normals, avg)
+    assert np.median(dots) > 0.95
+
+
+def test_suzanne_normals_and_uv_from_file():
+    path = sample("suzanne.ply")
+    header, _ = ply_header(path)
+    n_vertex = int(next(line.split()[2] for line in header if line.startswith("element vertex")))
+    data = np.loadtxt(path, skiprows=len(header), max_rows=n_vertex)
+    mesh = load_mesh(path)
+    assert mesh.n_vertices == n_vertex
+    np.testing.assert_allclose(mesh.vertices, data[:, 0:3], atol=1e-6)
+    expected_n = data[:, 3:6] / np.linalg.norm(data[:, 3:6], axis=1, keepdims=True)
+    np.testing.assert_allclose(mesh.normals, expected_n, atol=1e-5)
+    np.testing.assert_allclose(mesh.uv, data[:, 6:8], atol=1e-6)
+    # UV only, no texture file: trimesh's grey placeholder is not a texture
+    assert "texture" not in mesh.extras
+
+
+def test_no_normals_when_file_has_none():
+    assert load_mesh(sample("bunny.ply")).normals is None
+    assert load_mesh(sample("torus.STL")).normals is None
+
+
+def test_obj_vn_normals_kept():
+    path = sample("fandisk.obj")
+    mesh = load_mesh(path)
+    assert mesh.normals is not None
+    vn = np.array([line.split()[1:4] for line in path.read_text().splitlines()
+                   if line.startswith("vn ")], dtype=np.float64)
+    # the file's normals, Y-up turned to Z-up, appear among ours
+    expected = y_to_z(vn / np.linalg.norm(vn, axis=1, keepdims=True))
+    assert len(vn) == mesh.n_vertices
+    np.testing.assert_allclose(np.sort(mesh.normals, axis=0), np.sort(expected, axis=0), atol=1e-5)
+
+
+def test_cycloidal_vertex_colours():
+    path = sample("cycloidal.ply")
+    header, start = ply_header(path)
+    assert "format binary_little_endian 1.0" in header
+    n = int(next(line.split()[2] for line in header if line.startswith("element vertex")))
+    rec = np.frombuffer(path.read_bytes(), offset=start, count=n, dtype=np.dtype(
+        [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("r", "u1"), ("g", "u1"), ("b", "u1"), ("a", "u1")]))
+    mesh = load_mesh(path)
+    assert mesh.colors is not None and mesh.colors.dtype == np.uint8
+    assert mesh.n_vertices == n
+    np.testing.assert_array_equal(mesh.colors, np.column_stack([rec["r"], rec["g"], rec["b"], rec["a"]]))
+    np.testing.assert_allclose(mesh.vertices, np.column_stack([rec["x"], rec["y"], rec["z"]]), rtol=1e-6)
+
+
+def test_capsule_uv_and_texture():
+    import imageio.v3 as iio
+
+    mesh = load_mesh(sample("capsule.obj"))
+    assert mesh.uv is not None and mesh.uv.shape == (mesh.n_vertices, 2)
+    assert mesh.uv.dtype == np.float32
+    assert (mesh.uv >= -1e-6).all() and (mesh.uv <= 1 + 1e-6).all()
+    tex = mesh.extras["texture"]
+    np.testing.assert_array_equal(tex, iio.imread(sample("capsule0.jpg")))
+
+
+def test_fuze_texture_with_space_in_name():
+    import imageio.v3 as iio
+
+    mesh = load_mesh(sample("fuze.obj"))
+    assert mesh.uv is not None
+    np.testing.assert_array_equal(mesh.extras["texture"], iio.imread(sample("fuze uv.jpg")))
+
+
+def test_duck_uv_and_texture():
+    import trimesh
+
+    path = sample("Duck.glb")
+    scene = trimesh.load(str(path), process=False)
+    geom = next(iter(scene.geometry.values()))
+    mesh = load_mesh(path)
+    np.testing.assert_allclose(mesh.uv, geom.visual.uv, atol=1e-6)
+    tex = mesh.extras["texture"]
+    assert tex.dtype == np.uint8 and tex.ndim == 3 and tex.shape[2] in (3, 4)
+    assert tex.shape[:2] == geom.visual.material.baseColorTexture.size[::-1]
+
+
+def test_busted_stl_renders_what_is_valid():
+    path = sample("busted.STL")
+    mesh = load_mesh(path)
+    count = struct.unpack("<I", path.read_bytes()[80:84])[0]
+    assert mesh.n_faces == count
+    assert np.isfinite(mesh.face_normals()).all()
+    assert (np.linalg.norm(mesh.face_normals(), axis=1) > 0.99).all()
+
+
+# ---------------------------------------------------------------------------
+# up axis and winding
+
+def test_default_up():
+    assert default_up("a.glb") == "y" and default_up("a.GLTF") == "y" and default_up("x/a.obj") == "y"
+    for name in ("a.stl", "a.STL", "a.ply", "a.off", "a.tri"):
+        assert default_up(name) == "z"
+
+
+def test_up_rotation_keeps_winding():
+    path = sample("torus.STL")
+    as_z = load_mesh(path, up="z")
+    as_y = load_mesh(path, up="y")
+    np.testing.assert_array_equal(as_y.faces, as_z.faces)
+    np.testing.assert_allclose(as_y.vertices, y_to_z(as_z.vertices), atol=1e-12)
+    # face normals rotate exactly as the vertices do (no mirror)
+    np.testing.assert_allclose(as_y.face_normals(), y_to_z(as_z.face_normals()), atol=1e-9)
+    # the closed torus keeps its outer side: positive signed volume both ways
+    assert signed_volume(as_z.vertices, as_z.faces) > 0
+    assert signed_volume(as_y.vertices, as_y.faces) == pytest.approx(
+        signed_volume(as_z.vertices, as_z.faces), rel=1e-9)
+
+
+def test_up_rotation_applies_to_file_normals():
+    path = sample("suzanne.ply")
+    as_z = load_mesh(path, up="z")
+    as_y = load_mesh(path, up="y")
+    np.testing.assert_allclose(as_y.normals, y_to_z(as_z.normals), atol=1e-6)
+
+
+def test_bad_up_value(tmp_path):
+    with pytest.raises(MeshLoadError, match="up axis"):
+        load_mesh(sample("torus.STL"), up="x")
+
+
+def test_mirrored_scene_node_keeps_outer_side(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
+    _ = box.vertex_normals          # so the exported file carries normals
+    assert box.volume > 0
+    mirror = np.diag([-2.0, 1.0, 1.0, 1.0])
+    mirror[:3, 3] = (5.0, 0.0, 0.0)
+    scene = trimesh.Scene()
+    scene.add_geometry(box, node_name="mirrored", transform=mirror)
+    scene.add_geometry(box.copy(), node_name="plain", transform=np.eye(4))
+    path = tmp_path / "boxes.glb"
+    path.write_bytes(scene.export(file_type="glb"))
+
+    mesh = load_mesh(path, up="z")
+    assert mesh.n_faces == 24
+    assert mesh.normals is not None
+    centres = {"mirrored": np.array([5.0, 0, 0]), "plain": np.zeros(3)}
+    fn = mesh.face_normals()
+    tri = mesh.vertices[mesh.faces]
+    for centre in centres.values():
+        near = np.linalg.norm(tri.mean(axis=1) - centre, axis=1) < 2.5
+        assert near.sum() == 12
+        outward = np.einsum("ij,ij->i", fn[near], tri[near].mean(axis=1) - centre)
+        assert (outward > 0).all()
+        used = np.unique(mesh.faces[near])
+        nrm_out = np.einsum("ij,ij->i", mesh.normals[used], mesh.vertices[used] - centre)
+        assert (nrm_out > 0).all()
+    # the mirrored copy was scaled by 2 along x
+    xs = tri[..., 0]
+    assert xs.max() == pytest.approx(6.0) and xs.min() == pytest.approx(-0.5)
+
+
+def test_sheared_scene_node_normals_stay_perpendicular(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    box.unmerge_vertices()            # each vertex in one face: its normal is the face's
+    flat = np.repeat(box.face_normals, 3, axis=0)[np.argsort(box.faces.ravel())]
+    box.vertex_normals = flat
+    shear = np.eye(4)
+    shear[:3, :3] = [[1.0, 0.7, 0.0], [0.0, 1.0, 0.0], [0.3, 0.0, 2.0]]
+    scene = trimesh.Scene()
+    scene.add_geometry(box, node_name="sheared", transform=shear)
+    path = tmp_path / "sheared.glb"
+    path.write_bytes(scene.export(file_type="glb"))
+
+    mesh = load_mesh(path, up="z")
+    assert mesh.normals is not None and mesh.n_faces == 12
+    fn = mesh.face_normals()
+    for corner in range(3):
+        np.testing.assert_allclose(mesh.normals[mesh.faces[:, corner]], fn, atol=1e-5)
+
+
+def test_gltf_with_separate_buffer(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    files = trimesh.Scene(box).export(file_type="gltf")
+    for fname, data in files.items():
+        (tmp_path / fname).write_bytes(data)
+    mesh = load_mesh(tmp_path / "model.gltf")
+    assert mesh.n_faces == 12
+    np.testing.assert_allclose(mesh.bounds(), [[-0.5] * 3, [0.5] * 3])
+
+
+def test_ascii_stl_and_off(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    (tmp_path / "box.stl").write_bytes(trimesh.exchange.stl.export_stl_ascii(box).encode())
+    mesh = load_mesh(tmp_path / "box.stl")
+    assert mesh.n_faces == 12
+    assert signed_volume(mesh.vertices, mesh.faces) == pytest.approx(1.0)
+
+    (tmp_path / "quad.off").write_text("OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n")
+    quad = load_mesh(tmp_path / "quad.off")
+    assert quad.n_faces == 2
+    assert (quad.face_normals()[:, 2] > 0.99).all()      # counter-clockwise seen from +z
+
+
+def test_face_colours_become_vertex_colours(tmp_path):
+    path = tmp_path / "fc.ply"
+    path.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 2\nproperty list uchar int vertex_indices\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+        "0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2 255 0 0\n3 1 3 2 0 0 255\n")
+    mesh = load_mesh(path)
+    assert mesh.colors is not None
+    np.testing.assert_array_equal(mesh.colors[0], [255, 0, 0, 255])     # only in the red face
+    np.testing.assert_array_equal(mesh.colors[3], [0, 0, 255, 255])     # only in the blue face
+    np.testing.assert_array_equal(mesh.colors[1], [128, 0, 128, 255])   # shared: the mean
+
+
+# ---------------------------------------------------------------------------
+# cleaning
+
+PLY_HEAD = ("ply\nformat ascii 1.0\nelement vertex {nv}\nproperty float x\nproperty float y\n"
+            "property float z\nelement face {nf}\nproperty list uchar int vertex_indices\nend_header\n")
+
+
+def test_bad_faces_dropped_ply(tmp_path):
+    verts = ["0 0 0", "1 0 0", "0 1 0", "nan 0 0", "2 0 0", "1 1 0"]
+    faces = ["3 0 1 2",      # good
+             "3 0 1 9",      # out of range
+             "3 0 -1 2",     # negative
+             "3 0 1 3",      # NaN vertex
+             "3 0 0 2",      # repeated corner
+             "3 0 1 4",      # collinear
+             "3 1 5 2"]      # good
+    path = tmp_path / "bad.ply"
+    path.write_text(PLY_HEAD.format(nv=len(verts), nf=len(faces)) + "\n".join(verts + faces) + "\n")
+    mesh = load_mesh(path)
+    assert mesh.n_faces == 2
+    assert mesh.extras["dropped_faces"] == 5
+    assert np.isfinite(mesh.vertices).all()
+    got = mesh.vertices[mesh.faces]
+    np.testing.assert_allclose(got[0], [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    np.testing.assert_allclose(got[1], [[1, 0, 0], [1, 1, 0], [0, 1, 0]])
+
+
+def test_bad_faces_dropped_obj(tmp_path):
+    path = tmp_path / "bad.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\n"
+                    "f 1 2 3\nf 1 2 9\nf 1 2 4\n")
+    mesh = load_mesh(path, up="z")
+    assert mesh.n_faces == 1
+    np.testing.assert_allclose(mesh.vertices[mesh.faces[0]], [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+
+
+def test_zero_file_normals_are_filled(tmp_path):
+    path = tmp_path / "n.ply"
+    path.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float nx\nproperty float ny\nproperty float nz\nelement face 2\n"
+        "property list uchar int vertex_indices\nend_header\n"
+        "0 0 0 0 0 2\n1 0 0 0 0 0\n0 1 0 0 1 1\n1 1 0 0 0 1\n3 0 1 2\n3 1 3 2\n")
+    mesh = load_mesh(path)
+    expected = np.array([[0, 0, 1], [0, 0, 1], [0, 2 ** -0.5, 2 ** -0.5], [0, 0, 1]])
+    np.testing.assert_allclose(mesh.normals, expected, atol=1e-6)   # renormalised; zero row filled
+
+
+def test_all_faces_bad_is_an_error(tmp_path):
+    path = tmp_path / "allbad.ply"
+    path.write_text(PLY_HEAD.format(nv=3, nf=2) + "0 0 0\n1 0 0\n2 0 0\n3 0 1 2\n3 0 1 5\n")
+    with pytest.raises(MeshLoadError, match="no triangles"):
+        load_mesh(path)
+
+
+# ---------------------------------------------------------------------------
+# .tri
+
+TRI_1 = """# a square, 1-based
+4
+1 0 0 0
+2 1 0 0
+
+3 1 1 0   # trailing comment
+4 0 1 0
+2
+1 1 2 3
+2 1 3 4
+"""
+
+TRI_0 = """4
+0 0 0 0
+1 1 0 0
+2 1 1 0
+3 0 1 0
+2
+0 0 1 2
+1 0 2 3
+"""
+
+
+def test_tri_one_and_zero_based(tmp_path):
+    (tmp_path / "one.tri").write_text(TRI_1)
+    (tmp_path / "zero.tri").write_text(TRI_0)
+    one = load_mesh(tmp_path / "one.tri")
+    zero = load_mesh(tmp_path / "zero.tri")
+    expected_v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
+    for mesh in (one, zero):
+        np.testing.assert_array_equal(mesh.vertices, expected_v)
+        np.testing.assert_array_equal(mesh.faces, [[0, 1, 2], [0, 2, 3]])
+        assert mesh.extras["up"] == "z"
+        assert (mesh.face_normals()[:, 2] > 0.99).all()
+
+
+def test_tri_out_of_range_face_dropped(tmp_path):
+    path = tmp_path / "oob.tri"
+    path.write_text("3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4\n1 1 2 3\n2 1 2 4\n3 0 1 2\n"
+                    "4 1 2 99999999999999999999999\n")
+    mesh = load_mesh(path)
+    assert mesh.n_faces == 1 and mesh.extras["dropped_faces"] == 3
+
+
+def test_tri_slow_path_matches_bulk(tmp_path, monkeypatch):
+    (tmp_path / "one.tri").write_text(TRI_1)
+    fast = load_mesh(tmp_path / "one.tri")
+    monkeypatch.setattr(meshfile, "_bulk_numbers", lambda *args: None)   # force row-by-row parsing
+    slow = load_mesh(tmp_path / "one.tri")
+    np.testing.assert_array_equal(fast.vertices, slow.vertices)
+    np.testing.assert_array_equal(fast.faces, slow.faces)
+
+
+@pytest.mark.parametrize("text,line", [
+    ("x\n", 1),                                              # no vertex count
+    ("3\n1 0 0 0\n2 1 0\n3 0 1 0\n1\n1 1 2 3\n", 3),          # 3 columns
+    ("3\n1 0 0 0\n2 1 zero 0\n3 0 1 0\n1\n1 1 2 3\n", 3),     # not a number
+    ("3\n1 0 0 0\n3 1 0 0\n4 0 1 0\n1\n1 1 2 3\n", 3),        # numbering skips
+    ("3\n2 0 0 0\n3 1 0 0\n4 0 1 0\n1\n1 1 2 3\n", 2),        # numbering starts at 2
+    ("3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n1\n1 1 2.5 3\n", 6),      # fractional index
+    ("3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n2\n1 1 2 3\n", 6),        # file ends early
+    ("3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n1\n1 1 2 3\n7\n", 7),     # trailing content
+    ("# only\n# comments\n", 2),                             # no count at all
+])
+def test_tri_bad_content_names_line(tmp_path, text, line):
+    path = tmp_path / "bad.tri"
+    path.write_text(text)
+    with pytest.raises(MeshLoadError) as err:
+        load_mesh(path)
+    msg = str(err.value)
+    assert str(path) in msg and f"line {line}:" in msg and "\n" not in msg
+
+
+# ---------------------------------------------------------------------------
+# broken files
+
+def _broken_files(tmp_path: Path):
+    """(path, text expected in the message) for every broken-file category."""
+    rnd = np.random.default_rng(7).bytes(4096)
+    cases = []
+
+    def make(name, data):
+        p = tmp_path / name
+        p.write_bytes(data)
+        return p
+
+    for ext in SUPPORTED:
+        cases.append((make(f"empty{ext}", b""), "empty"))
+        cases.append((make(f"random{ext}", rnd), ""))
+        cases.append((make(f"text{ext}", b"hello\nthis is not a mesh\n" * 5), ""))
+    cases.append((tmp_path / "missing.obj", "no such file"))
+    (tmp_path / "folder.ply").mkdir()
+    cases.append((tmp_path / "folder.ply", "directory"))
+    cases.append((make("mesh.xyz", b"0 0 0\n"), ".obj"))                 # lists supported
+    cases.append((make("noext", b"0 0 0\n"), "supported"))
+    cases.append((make("billion.ply", (
+        "ply\nformat ascii 1.0\nelement vertex 1000000000\nproperty float x\nproperty float y\n"
+        "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+        "0 0 0\n").encode()), "1000000000"))
+    cases.append((make("billion_bin.ply", (
+        "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+        "property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+        "end_header\n").encode() + bytes(64)), "1000000000"))
+    cases.append((make("points.ply", (PLY_HEAD.replace("element face {nf}\nproperty list uchar int vertex_indices\n", "")
+                                      .format(nv=3) + "0 0 0\n1 0 0\n0 1 0\n").encode()), "no triangles"))
+    for name in ("bunny.ply", "cycloidal.ply", "torus.STL", "Duck.glb", "suzanne.ply"):
+        src = MESHES / name
+        if src.exists():
+            data = src.read_bytes()
+            cases.append((make(f"half_{name}", data[: len(data) // 2]), ""))
+            cases.append((make(f"head_{name}", data[:200]), ""))
+    return cases
+
+
+def test_every_broken_file_gives_mesh_load_error(tmp_path):
+    cases = _broken_files(tmp_path)
+    before = sorted(os.listdir(tmp_path))
+    for path, needle in cases:
+        t0 = time.perf_counter()
+        with pytest.raises(MeshLoadError) as err:
+            load_mesh(path)
+        msg = str(err.value)
+        assert msg.startswith(str(path) + ":"), msg
+        assert "\n" not in msg and len(msg) < 400, msg
+        assert needle in msg, msg
+        assert time.perf_counter() - t0 < 5, f"{path} took too long"
+    assert sorted(os.listdir(tmp_path)) == before        # nothing created or removed
+
+
+def test_billion_vertex_header_fails_fast(tmp_path):
+    path = tmp_path / "big.ply"
+    path.write_text("ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\n"
+                    "property double x\nproperty double y\nproperty double z\n"
+                    "element face 2000000000\nproperty list uchar int vertex_indices\nend_header\n")
+    t0 = time.perf_counter()
+    with pytest.raises(MeshLoadError, match="truncated"):
+        load_mesh(path)
+    assert time.perf_counter() - t0 < 0.5
+
+
+def test_unreadable_file(tmp_path, monkeypatch):
+    path = tmp_path / "secret.stl"
+    path.write_bytes(sample("torus.STL").read_bytes())
+    if os.geteuid() != 0:
+        path.chmod(0)
+    else:   # root reads anything: simulate the permission error
+        def deny(*args, **kwargs):
+            raise PermissionError(13, "Permission denied")
+        monkeypatch.setattr(meshfile, "open", deny, raising=False)
+    try:
+        with pytest.raises(MeshLoadError, match="permission denied") as err:
+            load_mesh(path)
+        assert str(err.value).startswith(str(path))
+    finally:
+        path.chmod(0o644)
+
+
+def test_unsupported_extension_checked_before_reading(tmp_path, monkeypatch):
+    def boom(*args, **kwargs):
+        raise AssertionError("file was opened")
+    monkeypatch.setattr(meshfile, "open", boom, raising=False)
+    monkeypatch.setattr(meshfile, "_open_checks", boom)
+    with pytest.raises(MeshLoadError, match=r"\.3mf.*supported: .*\.obj"):
+        load_mesh(tmp_path / "model.3mf")
+
+
+def test_trimesh_not_imported_by_module_import():
+    code = ("import sys, surfcli.sources.meshfile, surfcli.output; "
+            "assert 'trimesh' not in sys.modules; assert 'imageio' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])

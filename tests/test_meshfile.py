@@ -72,8 +72,8 @@ def ply_header(path: Path) -> tuple[list[str], int]:
 # the sample meshes
 
 SAMPLES = [
-    ("bunny.ply", "z"), ("fandisk.obj", "y"), ("torus.STL", "z"), ("suzanne.ply", "z"),
-    ("capsule.obj", "y"), ("fuze.obj", "y"), ("cycloidal.ply", "z"), ("Duck.glb", "y"),
+    ("bunny.ply", "y"), ("fandisk.obj", "y"), ("torus.STL", "z"), ("suzanne.ply", "y"),
+    ("capsule.obj", "y"), ("fuze.obj", "y"), ("cycloidal.ply", "y"), ("Duck.glb", "y"),
     ("busted.STL", "z"),
 ]
 
@@ -142,7 +142,7 @@ def test_suzanne_normals_and_uv_from_file():
     header, _ = ply_header(path)
     n_vertex = int(next(line.split()[2] for line in header if line.startswith("element vertex")))
     data = np.loadtxt(path, skiprows=len(header), max_rows=n_vertex)
-    mesh = load_mesh(path)
+    mesh = load_mesh(path, up="z")      # the file's own axes
     assert mesh.n_vertices == n_vertex
     np.testing.assert_allclose(mesh.vertices, data[:, 0:3], atol=1e-6)
     expected_n = data[:, 3:6] / np.linalg.norm(data[:, 3:6], axis=1, keepdims=True)
@@ -176,7 +176,7 @@ def test_cycloidal_vertex_colours():
     n = int(next(line.split()[2] for line in header if line.startswith("element vertex")))
     rec = np.frombuffer(path.read_bytes(), offset=start, count=n, dtype=np.dtype(
         [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("r", "u1"), ("g", "u1"), ("b", "u1"), ("a", "u1")]))
-    mesh = load_mesh(path)
+    mesh = load_mesh(path, up="z")
     assert mesh.colors is not None and mesh.colors.dtype == np.uint8
     assert mesh.n_vertices == n
     np.testing.assert_array_equal(mesh.colors, np.column_stack([rec["r"], rec["g"], rec["b"], rec["a"]]))
@@ -229,7 +229,8 @@ def test_busted_stl_renders_what_is_valid():
 
 def test_default_up():
     assert default_up("a.glb") == "y" and default_up("a.GLTF") == "y" and default_up("x/a.obj") == "y"
-    for name in ("a.stl", "a.STL", "a.ply", "a.off", "a.tri"):
+    assert default_up("a.ply") == "y" and default_up("a.PLY") == "y"
+    for name in ("a.stl", "a.STL", "a.off", "a.tri"):
         assert default_up(name) == "z"
 
 
@@ -372,7 +373,7 @@ def test_bad_faces_dropped_ply(tmp_path):
              "3 1 5 2"]      # good
     path = tmp_path / "bad.ply"
     path.write_text(PLY_HEAD.format(nv=len(verts), nf=len(faces)) + "\n".join(verts + faces) + "\n")
-    mesh = load_mesh(path)
+    mesh = load_mesh(path, up="z")
     assert mesh.n_faces == 2
     assert mesh.extras["dropped_faces"] == 5
     assert np.isfinite(mesh.vertices).all()
@@ -397,7 +398,7 @@ def test_zero_file_normals_are_filled(tmp_path):
         "property float nx\nproperty float ny\nproperty float nz\nelement face 2\n"
         "property list uchar int vertex_indices\nend_header\n"
         "0 0 0 0 0 2\n1 0 0 0 0 0\n0 1 0 0 1 1\n1 1 0 0 0 1\n3 0 1 2\n3 1 3 2\n")
-    mesh = load_mesh(path)
+    mesh = load_mesh(path, up="z")
     expected = np.array([[0, 0, 1], [0, 0, 1], [0, 2 ** -0.5, 2 ** -0.5], [0, 0, 1]])
     np.testing.assert_allclose(mesh.normals, expected, atol=1e-6)   # renormalised; zero row filled
 

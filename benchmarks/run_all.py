@@ -1,0 +1,159 @@
+"""Run the peer self-check and the three benchmarks, then print one Markdown summary.
+
+    python benchmarks/run_all.py [--threads N] [--mesh PATH] [--no-matplotlib-1000]
+                                 [--peer-only] [--full]
+
+Each benchmark runs in its own process (so one's memory or JIT state does not
+affect the next) with modest repeats (``--full``: the scripts' defaults), and
+writes JSON that this script turns into the table.  The table and the machine
+lines are meant to be pasted into the README verbatim: quote figures only from
+such a run, with its machine lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+import peers   # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--mesh", type=Path, default=common.DEFAULT_MESH)
+    ap.add_argument("--no-matplotlib-1000", action="store_true")
+    ap.add_argument("--peer-only", action="store_true", help="skip surfcli in every benchmark")
+    ap.add_argument("--kernel", action="store_true",
+                    help="bench_raster --kernel: time surfcli.raster.rasterize instead of render_mesh")
+    ap.add_argument("--full", action="store_true", help="the scripts' default repeats instead of modest ones")
+    return ap.parse_args(argv)
+
+
+def run_bench(script: str, extra: list[str], tmp: Path) -> dict:
+    out = tmp / f"{Path(script).stem}.json"
+    cmd = [sys.executable, str(HERE / script), "--json", str(out)] + extra
+    print(f"\n$ {' '.join(cmd[1:])}", flush=True)
+    r = subprocess.run(cmd)
+    if r.returncode != 0 or not out.exists():
+        print(f"[warn] {script} exited {r.returncode}")
+        return {"failed": f"exit {r.returncode}"}
+    return json.loads(out.read_text())
+
+
+def fmt(x, spec=".2f", unit=""):
+    return "n/a" if x is None else f"{format(x, spec)}{unit}"
+
+
+def ratio(x):
+    return "n/a" if x is None else f"{x:.2f}×"
+
+
+def _last_line(text) -> str:
+    lines = [ln.strip() for ln in str(text).strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+def summary(raster: dict, fill: dict, proc: dict, info: dict, threads) -> str:
+    lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
+             "|---|---|---|---|---|---|"]
+    ntri = raster.get("triangles")
+    size = raster.get("size", "1920x1080").replace("x", "×")
+    what = f"Raster: bunny subdivided 3× ({ntri:,} triangles), {size}, Gouraud" if ntri else "Raster"
+    if raster.get("camera") == "own":
+        what += " (the benchmark's own camera)"
+    kernel = raster.get("mode") == "kernel"
+    stage = "`rasterize()` kernel on clip coordinates" if kernel else "raster stage"
+    lines.append(f"| {what} — {stage} | {fmt(raster.get('ours_raster_mtri_s'), '.2f', ' Mtri/s')} "
+                 f"| llvmpipe | {fmt(raster.get('peer_mtri_s'), '.2f', ' Mtri/s')} "
+                 f"| {ratio(raster.get('ratio_raster'))} | |")
+    if not kernel:
+        lines.append(f"| {what} — whole `render_mesh` call | {fmt(raster.get('ours_call_mtri_s'), '.2f', ' Mtri/s')} "
+                     f"| llvmpipe | {fmt(raster.get('peer_mtri_s'), '.2f', ' Mtri/s')} "
+                     f"| {ratio(raster.get('ratio_call'))} | |")
+    if fill:
+        fsize = fill.get("size", "1920x1080").replace("x", "×")
+        case = "back to front, every layer passes (worst case)" if fill.get("order") == "back_to_front" \
+            else "front to back (best case)"
+        lines.append(f"| Fill: {fill.get('layers', 64)} full-screen depth-tested Gouraud layers, {fsize}, {case} "
+                     f"| {fmt(fill.get('ours_mpix_s'), '.0f', ' Mpix/s')} | llvmpipe "
+                     f"| {fmt(fill.get('peer_mpix_s'), '.0f', ' Mpix/s')} | {ratio(fill.get('ratio'))} | |")
+    for n, rows in (proc.get("grids") or {}).items():
+        ours = rows.get("surfcli", {})
+        for peer in ("gnuplot", "matplotlib"):
+            p = rows.get(peer)
+            if not p:
+                continue
+            if "skipped" in p:
+                pfig = f"skipped ({_last_line(p['skipped'])[:80]})"
+            else:
+                pfig = f"{p['seconds']:.2f} s, {p['peak_mb']:.0f} MB"
+            ofig = f"{ours['seconds']:.2f} s, {ours['peak_mb']:.0f} MB" if "seconds" in ours else "n/a"
+            sp = mem = None
+            if "seconds" in ours and "seconds" in p:
+                sp = p["seconds"] / ours["seconds"]
+                mem = ours["peak_mb"] / p["peak_mb"]
+            lines.append(f"| Process: `surfcli plot \"sin(x)*cos(y)\" --grid {n}x{n} --size 800x600` "
+                         f"(wall time, peak RSS) | {ofig} | {peer} | {pfig} | {ratio(sp)} | {ratio(mem)} |")
+    notes = [
+        "",
+        "Speed ratio > 1: surfcli is faster; memory ratio < 1: surfcli uses less. "
+        "Medians of alternating runs in one session; MB = 10^6 bytes of peak RSS.",
+        "",
+        f"Machine: {info['cpu']}, {info['cores']} cores (shared); Python {info['python']}, "
+        f"numba {info['numba']}; threads: {threads or 'all cores'}.  ",
+        f"Peer: {info['llvmpipe']}.  ",
+        f"{proc.get('gnuplot', info['gnuplot'])}; matplotlib {proc.get('matplotlib', 'n/a')}.  ",
+        f"surfcli {info.get('surfcli', 'n/a')}, commit {info.get('commit', 'n/a')}, run {info['date']}.",
+    ]
+    skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
+               for d in (raster, fill, proc) for k, v in d.items() if k.endswith("_skipped")]
+    if skipped:
+        notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
+    return "\n".join(lines + notes)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    common_opts = (["--threads", str(args.threads)] if args.threads else []) + \
+                  (["--peer-only"] if args.peer_only else [])
+    print("$ python benchmarks/check_peers.py", flush=True)
+    subprocess.run([sys.executable, str(HERE / "check_peers.py")])
+
+    with tempfile.TemporaryDirectory(prefix="surfcli-runall-") as tmpname:
+        tmp = Path(tmpname)
+        modest = [] if args.full else ["--repeats", "5"]
+        raster = run_bench("bench_raster.py", modest + common_opts + ["--mesh", str(args.mesh)]
+                           + (["--kernel"] if args.kernel else []), tmp)
+        fill = run_bench("bench_fill.py", modest + common_opts, tmp)
+        pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
+        popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
+            (["--peer-only"] if args.peer_only else [])
+        proc = run_bench("bench_process.py", popts, tmp)
+
+    info = peers.machine_info()
+    info["date"] = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
+    try:
+        info["commit"] = subprocess.run(["git", "-C", str(common.REPO), "rev-parse", "--short", "HEAD"],
+                                        capture_output=True, text=True).stdout.strip() or "n/a"
+    except OSError:
+        pass
+    mod, _ = common.import_ours()
+    if mod is not None:
+        info["surfcli"] = getattr(mod, "__version__", "?")
+    print("\n\n## Summary (Markdown)\n")
+    print(summary(raster, fill, proc, info, args.threads))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Regenerates every picture in samples/ (run from anywhere, after `pip install .`).
+set -euo pipefail
+cd "$(dirname "$0")"
+S="--size 640x480"
+set -x
+surfcli plot "sin(x)*cos(y)" --shade gouraud $S -o plot-gouraud.png
+surfcli plot "sin(x)*cos(y)" --shade flat --grid 30x30 $S -o plot-flat.png
+surfcli plot "exp(-(x^2+y^2)/8)*cos(x)*sin(y)*3" --x -6:6 --y -6:6 --color "#e8a33d" --azimuth 30 --elevation 40 $S -o plot-bumps.png
+surfcli plot "log(x^2+y^2)" --x -3:3 --y -3:3 --color teal --elevation 55 $S -o plot-log.png
+surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi $S -o param-torus.png
+surfcli param "u*cos(v)" "u*sin(v)" "v/3" --u -1:1 --v 0:4*pi --back-color orange --azimuth 20 $S -o param-helicoid.png
+surfcli render meshes/bunny.ply $S -o render-bunny.png
+surfcli render meshes/fandisk.obj --shade flat --azimuth 30 $S -o render-fandisk-flat.png
+surfcli render meshes/suzanne.ply --azimuth -90 --elevation 10 --color "#c8b4a0" $S -o render-suzanne.png
+surfcli render meshes/Duck.glb --color gold $S -o render-duck.png
+surfcli render meshes/torus.STL --light "ambient 0.15" --light "point pos=0,0,3 space=camera color=#ffd9a0" --light "directional dir=1,1,0.3 intensity=0.3 color=#a0c0ff" $S -o render-torus-lights.png

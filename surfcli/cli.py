@@ -156,7 +156,8 @@ class ExprCommand(click.Command):
                 options.extend(args[i:i + 1 + n])
                 i += 1 + n
                 continue
-            if tok.startswith("-") and len(tok) > 2 and tok[:2] in takes_value and not tok.startswith("--"):
+            if (tok.startswith("-") and not tok.startswith("--") and len(tok) > 2
+                    and takes_value.get(tok[:2], 0) > 0):
                 options.append(tok)          # a short option with its value attached: -oout.png
                 i += 1
                 continue

@@ -35,9 +35,14 @@ CULL_MODES = {"none": 0, "back": 1, "front": 2}
 class RasterResult:
     depth: np.ndarray            # (H, W) float32 NDC z, +inf where empty
     prim: np.ndarray             # (H, W) int32, 2 * face + back, -1 where empty
-    varyings: np.ndarray         # (H, W, K) float32, 0 where empty
+    planes: np.ndarray           # (K, H, W) float32 varyings, one plane each, 0 where empty
     count: np.ndarray | None     # (H, W) int32 fragments per pixel, when asked for
     stats: dict = field(default_factory=dict)
+
+    @property
+    def varyings(self) -> np.ndarray:
+        """(H, W, K) float32 view of :attr:`planes`."""
+        return np.moveaxis(self.planes, 0, -1)
 
     @property
     def height(self) -> int:
@@ -53,7 +58,7 @@ def new_target(width: int, height: int, n_varyings: int = 0, count: bool = False
     return RasterResult(
         depth=np.full((height, width), np.inf, dtype=np.float32),
         prim=np.full((height, width), -1, dtype=np.int32),
-        varyings=np.zeros((height, width, n_varyings), dtype=np.float32),
+        planes=np.zeros((n_varyings, height, width), dtype=np.float32),
         count=np.zeros((height, width), dtype=np.int32) if count else None,
         stats={"triangles": 0, "culled": 0, "clipped": 0, "drawn": 0, "fragments": 0},
     )
@@ -155,7 +160,7 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
 
     if target is None:
         target = new_target(width, height, K, count)
-    elif target.depth.shape != (height, width) or target.varyings.shape[2] != K:
+    elif target.depth.shape != (height, width) or target.planes.shape[0] != K:
         raise ValueError("target buffers do not match the size or varying count")
     if count and target.count is None:
         target.count = np.zeros((height, width), dtype=np.int32)
@@ -242,9 +247,11 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
 
     def band(b):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)
+        mrow = np.empty(W, dtype=np.float32)
+        wrow = np.empty(W, dtype=np.float64)
         return kr._raster_band(b * band_h, min(H, (b + 1) * band_h), bins, band_start[b], band_start[b + 1],
-                               tri, sv, var_f, var_b, target.depth, target.prim, target.varyings, cnt,
-                               bool(depth_test), bool(count), scratch)
+                               tri, sv, var_f, var_b, target.depth, target.prim, target.planes, cnt,
+                               bool(depth_test), bool(count), scratch, mrow, wrow)
 
     order = np.argsort(-per_band, kind="stable")
     frags = workers.map(band, [(int(b),) for b in order if per_band[b] > 0])

@@ -288,7 +288,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         cf = np.asarray(front if front.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
         cb = np.asarray(back if back.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
         resolve = registry.get()._resolve
-        workers.map(lambda lo, hi: resolve(target.prim, target.varyings, face_f, face_b, cf, cb,
+        workers.map(lambda lo, hi: resolve(target.prim, target.planes, face_f, face_b, cf, cb,
                                             mode, bg, aa, color, lo, hi),
                     chunks(height, 4 * workers.threads))
         timings["resolve"] = time.perf_counter() - t

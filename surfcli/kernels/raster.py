@@ -409,14 +409,75 @@ def _bin_fill(state, sub_start, n_faces, tri, band_h, cursor, bins, lo, hi):
 
 
 @kernel
+def _span0(i0, i1, pid, zc, dz, drow, prow):
+    """Depth-test and write columns [i0, i1) of one row: depth and primitive id.
+
+    Branch-free, with every old value loaded unconditionally, so that the
+    compiler vectorises the loop.
+    """
+    for i in range(i0, i1):
+        zf = np.float32(zc + i * dz)
+        old = drow[i]
+        po = prow[i]
+        m = zf < old
+        drow[i] = zf if m else old
+        prow[i] = pid if m else po
+
+
+@kernel
+def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2):
+    """_span0 plus three perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw)."""
+    for i in range(i0, i1):
+        zf = np.float32(zc + i * dz)
+        old = drow[i]
+        po = prow[i]
+        o0 = r0[i]
+        o1 = r1[i]
+        o2 = r2[i]
+        m = zf < old
+        drow[i] = zf if m else old
+        prow[i] = pid if m else po
+        wv = 1.0 / (wc + i * dw)
+        v0 = np.float32((c0 + i * d0) * wv)
+        v1 = np.float32((c1 + i * d1) * wv)
+        v2 = np.float32((c2 + i * d2) * wv)
+        r0[i] = v0 if m else o0
+        r1[i] = v1 if m else o1
+        r2[i] = v2 if m else o2
+
+
+@kernel
+def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow):
+    """_span0 that also records the depth test's outcome (1 or 0) in mrow (f4)."""
+    for i in range(i0, i1):
+        zf = np.float32(zc + i * dz)
+        old = drow[i]
+        po = prow[i]
+        m = zf < old
+        drow[i] = zf if m else old
+        prow[i] = pid if m else po
+        mrow[i] = np.float32(1.0) if m else np.float32(0.0)
+
+
+@kernel
+def _span_varying(i0, i1, c, d, wrow, mrow, vrow):
+    """One varying (c + i d) * wrow[i] written where mrow[i] is set."""
+    for i in range(i0, i1):
+        v = np.float32((c + i * d) * wrow[i])
+        o = vrow[i]
+        vrow[i] = v if mrow[i] != 0.0 else o
+
+
+@kernel
 def _raster_band(row0, row1, bins, lo, hi, tri, sv, var_f, var_b, depth, prim, vbuf, cnt,
-                 depth_test, do_count, scratch):
+                 depth_test, do_count, scratch, mrow, wrow):
     """Fill triangles bins[lo:hi] into rows [row0, row1) of the buffers.
 
-    depth (H,W) f4, prim (H,W) i4, vbuf (H,W,K) f4, cnt (H,W) i4 (used when
-    do_count).  scratch (4, K) f8.  Returns the number of fragments generated.
+    depth (H,W) f4, prim (H,W) i4, vbuf (K,H,W) f4 (one plane per varying),
+    cnt (H,W) i4 (used when do_count).  Scratch: scratch (4, K) f8, mrow (W,)
+    f4, wrow (W,) f8.  Returns the number of fragments generated.
     """
-    K = vbuf.shape[2]
+    K = vbuf.shape[0]
     frags = 0
     a_base = scratch[0]
     a_di = scratch[1]
@@ -549,23 +610,67 @@ def _raster_band(row0, row1, bins, lo, hi, tri, sv, var_f, var_b, depth, prim, v
                 wr = w_base + dj * w_dj
                 for k in range(K):
                     a_row[k] = a_base[k] + dj * a_dj[k]
-                for ti in range(tlo, thi + 1):
-                    if small:
+                drow = depth[j]
+                prow = prim[j]
+                if small:
+                    # a few columns: test every sample against the edges
+                    for ti in range(tlo, thi + 1):
                         if ((e0r + ti * s0) | (e1r + ti * s1) | (e2r + ti * s2)) < 0:
                             continue
-                    i = bx0 + ti
-                    frags += 1
+                        i = bx0 + ti
+                        frags += 1
+                        if do_count:
+                            cnt[j, i] += 1
+                        zf = np.float32(zr + ti * z_di)
+                        if depth_test and not (zf < drow[i]):
+                            continue
+                        drow[i] = zf
+                        prow[i] = pid
+                        if K > 0:
+                            wv = 1.0 / (wr + ti * w_di)
+                            for k in range(K):
+                                vbuf[k, j, i] = np.float32((a_row[k] + ti * a_di[k]) * wv)
+                else:
+                    # a span [i0, i1) known to be covered: branch-free passes
+                    # that the compiler can vectorise (depth and id, then each
+                    # varying), with the depth-test outcome kept in mrow
+                    i0 = bx0 + tlo
+                    i1 = bx0 + thi + 1
+                    frags += i1 - i0
                     if do_count:
-                        cnt[j, i] += 1
-                    zf = np.float32(zr + ti * z_di)
-                    if depth_test and not (zf < depth[j, i]):
-                        continue
-                    depth[j, i] = zf
-                    prim[j, i] = pid
-                    if K > 0:
-                        wv = 1.0 / (wr + ti * w_di)
-                        for k in range(K):
-                            vbuf[j, i, k] = np.float32((a_row[k] + ti * a_di[k]) * wv)
+                        crow = cnt[j]
+                        for i in range(i0, i1):
+                            crow[i] += 1
+                    zc = zr - bx0 * z_di
+                    if depth_test and K == 3:
+                        # the common case (Gouraud colours), fused into one loop
+                        wc = wr - bx0 * w_di
+                        _span3(i0, i1, pid, zc, z_di, wc, w_di,
+                               a_row[0] - bx0 * a_di[0], a_di[0], a_row[1] - bx0 * a_di[1], a_di[1],
+                               a_row[2] - bx0 * a_di[2], a_di[2],
+                               drow, prow, vbuf[0, j], vbuf[1, j], vbuf[2, j])
+                        continue_rows = True
+                    elif depth_test and K == 0:
+                        _span0(i0, i1, pid, zc, z_di, drow, prow)
+                        continue_rows = True
+                    else:
+                        continue_rows = False
+                    if not continue_rows:
+                        # any other varying count: depth and id first (the test's
+                        # outcome kept in mrow), then one pass per varying
+                        if depth_test:
+                            _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
+                        else:
+                            for i in range(i0, i1):
+                                drow[i] = np.float32(zc + i * z_di)
+                                prow[i] = pid
+                                mrow[i] = 1.0
+                        if K > 0:
+                            wc = wr - bx0 * w_di
+                            for i in range(i0, i1):
+                                wrow[i] = 1.0 / (wc + i * w_di)
+                            for k in range(K):
+                                _span_varying(i0, i1, a_row[k] - bx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, j])
             e0r += B0 * SUBPIXEL
             e1r += B1 * SUBPIXEL
             e2r += B2 * SUBPIXEL

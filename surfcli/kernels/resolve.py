@@ -20,7 +20,8 @@ MODE_CONSTANT = 2      # colour = one colour per side (unlit)
 def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, row_lo, row_hi):
     """Write out[row_lo:row_hi] (H, W, 3) uint8 from samples (H*aa, W*aa).
 
-    face_f, face_b (F, 3) f4; const_f, const_b, bg (3,) f4.
+    prim (Hs, Ws) i4; vbuf (K, Hs, Ws) f4 varying planes (K >= 3 for
+    MODE_VARYINGS); face_f, face_b (F, 3) f4; const_f, const_b, bg (3,) f4.
     """
     W = out.shape[1]
     inv = 1.0 / (aa * aa)
@@ -37,9 +38,9 @@ def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, ro
                         g += bg[1]
                         b += bg[2]
                     elif mode == MODE_VARYINGS:
-                        r += vbuf[sj, si, 0]
-                        g += vbuf[sj, si, 1]
-                        b += vbuf[sj, si, 2]
+                        r += vbuf[0, sj, si]
+                        g += vbuf[1, sj, si]
+                        b += vbuf[2, sj, si]
                     elif mode == MODE_FACE:
                         f = p >> 1
                         if (p & 1) == 1:

@@ -19,13 +19,21 @@ DEFAULT_RANGE = (-5.0, 5.0)
 DEFAULT_GRID = (150, 150)
 
 
+def _reversed(rng) -> bool:
+    return float(rng[1]) < float(rng[0])
+
+
 def _axis(rng, count):
     a, b = float(rng[0]), float(rng[1])
     return np.linspace(a, b, int(count))
 
 
-def _finish(vertices, rows, cols, name, weld=False) -> Mesh:
-    faces = drop_bad_faces(vertices, grid_faces(rows, cols))
+def _finish(vertices, rows, cols, name, flip, weld=False) -> Mesh:
+    faces = grid_faces(rows, cols)
+    if flip:
+        # exactly one parameter runs backwards: keep x_u x x_v (or +z) outside
+        faces = np.ascontiguousarray(faces[:, ::-1])
+    faces = drop_bad_faces(vertices, faces)
     if len(faces) == 0:
         raise MeshError("nothing to draw: the expression is undefined (NaN or inf) everywhere on the grid")
     if weld:
@@ -62,7 +70,7 @@ def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT
     X, Y = np.meshgrid(xs, ys)
     Z = f(x=X, y=Y)
     vertices = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
-    return _finish(vertices, ny, nx, f"z = {f.text}")
+    return _finish(vertices, ny, nx, f"z = {f.text}", _reversed(x) != _reversed(y))
 
 
 def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
@@ -80,4 +88,5 @@ def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
     vertices = np.stack([fn(u=U, v=V).ravel() for fn in fns], axis=1)
     bad = ~np.isfinite(vertices).all(axis=1)
     vertices[bad] = np.nan
-    return _finish(vertices, nv, nu, "({}, {}, {})".format(*(fn.text for fn in fns)), weld=True)
+    return _finish(vertices, nv, nu, "({}, {}, {})".format(*(fn.text for fn in fns)),
+                   _reversed(u) != _reversed(v), weld=True)

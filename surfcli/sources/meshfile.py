@@ -37,10 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mesh import Mesh, averaged_vertex_normals, drop_bad_faces, normalize_rows
+from ..mesh import Mesh, MeshError, averaged_vertex_normals, drop_bad_faces, normalize_rows
 
 
-class MeshLoadError(ValueError):
+class MeshLoadError(MeshError):
     """A mesh file that cannot be read; the message is one line naming the file."""
 
 

@@ -201,26 +201,41 @@ def orbit_basis(azimuth: float, elevation: float):
     return d, up
 
 
+def bounds(points: np.ndarray, used: np.ndarray | None = None):
+    """(lo (3,), hi (3,), radius) of the finite rows of points (k, 3) float64.
+
+    used: (k,) uint8 mask of the rows to consider (default: all).  radius is
+    the largest distance from the bbox centre.  Raises CameraError when no
+    finite point is left.
+    """
+    from .kernels import registry
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    if used is None:
+        used = np.ones(len(pts), dtype=np.uint8)
+    out = np.empty(7)
+    if registry.get()._bounds(pts, np.ascontiguousarray(used, dtype=np.uint8), out) == 0:
+        raise CameraError("nothing to frame: no finite points")
+    if not np.isfinite(out).all():
+        raise CameraError("the object's extent overflows double precision")
+    return out[0:3].copy(), out[3:6].copy(), float(out[6])
+
+
 def frame(points: np.ndarray, width: int, height: int, azimuth: float = DEFAULT_AZIMUTH,
           elevation: float = DEFAULT_ELEVATION, fov: float = DEFAULT_FOV, ortho: bool = False,
-          zoom: float = 1.0, margin: float = MARGIN) -> Camera:
-    """A camera that shows every point of `points` (k, 3) float64 (finite rows).
+          zoom: float = 1.0, margin: float = MARGIN, used: np.ndarray | None = None) -> Camera:
+    """A camera that shows every finite point of `points` (k, 3) float64.
 
     The eye orbits the centre of the points' bounding box at a distance where
     the bounding sphere fits the field of view; the projection window is then
     fitted (off-centre if need be) to the projected points, and `zoom`
-    enlarges the picture about its centre.
+    enlarges the picture about its centre.  used: (k,) uint8 mask of the
+    points to show (default: all).
     """
-    pts = np.asarray(points, dtype=np.float64)
-    pts = pts[np.isfinite(pts).all(axis=1)]
-    if len(pts) == 0:
-        raise CameraError("nothing to frame: no finite points")
-    lo = pts.min(axis=0)
-    hi = pts.max(axis=0)
+    from .kernels import registry
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    used = np.ones(len(pts), dtype=np.uint8) if used is None else np.ascontiguousarray(used, dtype=np.uint8)
+    lo, hi, radius = bounds(pts, used)
     center = 0.5 * (lo + hi)
-    radius = float(np.sqrt(((pts - center) ** 2).sum(axis=1).max()))
-    if not math.isfinite(radius):
-        raise CameraError("the object's extent overflows double precision")
     if radius == 0.0:
         radius = max(1.0, float(np.abs(center).max()) * 1e-6)
     direction, up = orbit_basis(azimuth, elevation)
@@ -228,16 +243,13 @@ def frame(points: np.ndarray, width: int, height: int, azimuth: float = DEFAULT_
     distance = radius / math.sin(half_fov) if not ortho else 3.0 * radius
     eye = center + direction * distance
     view = look_at(eye, center, up)
-    e = pts @ view[:3, :3].T + view[:3, 3]
-    depth = -e[:, 2]
-    if ortho:
-        px, py = e[:, 0], e[:, 1]
-    else:
-        px, py = e[:, 0] / depth, e[:, 1] / depth
-    cx = 0.5 * (px.min() + px.max())
-    cy = 0.5 * (py.min() + py.max())
-    hx = 0.5 * (px.max() - px.min())
-    hy = 0.5 * (py.max() - py.min())
+    ext = np.empty(6)
+    registry.get()._view_extents(pts, used, view, bool(ortho), ext)
+    xmin, xmax, ymin, ymax, dmin, dmax = (float(v) for v in ext)
+    cx = 0.5 * (xmin + xmax)
+    cy = 0.5 * (ymin + ymax)
+    hx = 0.5 * (xmax - xmin)
+    hy = 0.5 * (ymax - ymin)
     aspect = width / height
     half_h = max(hy, hx / aspect)
     if half_h <= 0:
@@ -245,7 +257,6 @@ def frame(points: np.ndarray, width: int, height: int, azimuth: float = DEFAULT_
     half_h /= (1.0 - 2.0 * margin)
     half_h /= zoom
     half_w = half_h * aspect
-    dmin, dmax = float(depth.min()), float(depth.max())
     pad = max(0.02 * (dmax - dmin), 1e-3 * radius)
     near = dmin - pad
     far = dmax + pad

@@ -120,41 +120,32 @@ def averaged_vertex_normals(vertices, faces) -> np.ndarray:
 
 
 def drop_bad_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Faces that use only finite vertices and have three distinct, non-collinear corners."""
+    """(k, 3) int32: the faces with finite corners, three distinct indices and nonzero area.
+
+    Indices must already be in range.
+    """
+    from .kernels import registry
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
     if len(faces) == 0:
         return faces
-    finite = np.isfinite(vertices).all(axis=1)
-    keep = finite[faces].all(axis=1)
-    keep &= (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    f = faces[keep]
-    if len(f):
-        with np.errstate(over="ignore", invalid="ignore"):
-            p1 = vertices[f[:, 0]]
-            c = np.cross(vertices[f[:, 1]] - p1, vertices[f[:, 2]] - p1)
-            area2 = np.einsum("ij,ij->i", c, c)
-        f = f[np.isfinite(area2) & (area2 > 0)]
-    return np.ascontiguousarray(f, dtype=np.int32)
+    keep = np.empty(len(faces), dtype=np.uint8)
+    kept = registry.get()._valid_faces(np.ascontiguousarray(vertices, dtype=np.float64), faces, keep)
+    if kept == len(faces):
+        return faces
+    return np.ascontiguousarray(faces[keep.view(bool)])
 
 
-def grid_faces(rows: int, cols: int) -> np.ndarray:
+def grid_faces(rows: int, cols: int, flip: bool = False) -> np.ndarray:
     """(2 (rows-1) (cols-1), 3) int32 faces of a row-major vertex grid.
 
     Vertex (r, c) has index r * cols + c; r follows the second parameter
     (y or v), c the first (x or u).  Each cell (r, c)-(r, c+1)-(r+1, c+1)-(r+1, c)
     is split along the same diagonal into two triangles, both counter-clockwise
     when the first parameter runs along +x and the second along +y, so the outer
-    side is the side of x_u x x_v (for a graph: +z).
+    side is the side of x_u x x_v (for a graph: +z).  flip reverses the winding
+    (for a parameter range that runs backwards).
     """
-    r, c = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
-    a = (r * cols + c).ravel()
-    b = a + 1
-    d = a + cols
-    cc = d + 1
-    faces = np.empty((len(a) * 2, 3), dtype=np.int32)
-    faces[0::2, 0] = a
-    faces[0::2, 1] = b
-    faces[0::2, 2] = cc
-    faces[1::2, 0] = a
-    faces[1::2, 1] = cc
-    faces[1::2, 2] = d
-    return faces
+    from .kernels import registry
+    out = np.empty((2 * max(rows - 1, 0) * max(cols - 1, 0), 3), dtype=np.int32)
+    registry.get()._grid_faces(int(rows), int(cols), bool(flip), out)
+    return out

@@ -143,21 +143,19 @@ def _fmt_bytes(n: float) -> str:
     return f"{n} B"
 
 
-def used_vertices(mesh: Mesh) -> np.ndarray:
-    """(k, 3) float64: the vertices that faces use."""
-    used = np.zeros(mesh.n_vertices, dtype=bool)
-    used[mesh.faces.ravel()] = True
-    return mesh.vertices[used]
+def used_mask(mesh: Mesh) -> np.ndarray:
+    """(n,) uint8: 1 for the vertices that faces use."""
+    from .kernels import registry
+    used = np.empty(mesh.n_vertices, dtype=np.uint8)
+    registry.get()._used_mask(mesh.faces, used)
+    return used
 
 
-def bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """(centre (3,) float64, radius) of the finite rows of points (k, 3): bbox centre."""
-    pts = points[np.isfinite(points).all(axis=1)]
-    lo = pts.min(axis=0)
-    hi = pts.max(axis=0)
-    c = 0.5 * (lo + hi)
-    r = float(np.sqrt(((pts - c) ** 2).sum(axis=1).max()))
-    return c, (r if r > 0 else 1.0)
+def bounding_sphere(points: np.ndarray, used: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """(centre (3,) float64, radius) of the (used) finite rows of points (k, 3): bbox centre."""
+    from .camera import bounds
+    lo, hi, r = bounds(points, used)
+    return 0.5 * (lo + hi), (r if r > 0 else 1.0)
 
 
 def _base_colors(mesh: Mesh, settings: RenderSettings):
@@ -178,33 +176,29 @@ def _lights(settings: RenderSettings, camera: Camera, sphere):
     return resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
 
 
-def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere):
+def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
     """Gouraud: per-vertex lit colours, (n, 3) float32 for the outer and inner side.
 
     sphere: (centre, radius) of the object, for the lights' automatic values.
     """
-    from .shading import apparent_color, light_intensity
+    from .shading import shade_points
     lights = _lights(settings, camera, sphere)
-    normals = mesh.vertex_normals()
-    verts = np.where(np.isfinite(mesh.vertices), mesh.vertices, 0.0)
-    outer, inner = light_intensity(verts, normals, lights)
     front, back = _base_colors(mesh, settings)
-    return apparent_color(outer, front), apparent_color(inner, back)
+    return shade_points(mesh.vertices, mesh.vertex_normals(), lights, front, back, workers)
 
 
-def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere):
+def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
     """Flat: one lit colour per face and side, (m, 3) float32 each, from the seed's face normal."""
-    from .shading import apparent_color, light_intensity
+    from .shading import shade_points
     lights = _lights(settings, camera, sphere)
     f = mesh.faces
     centroids = (mesh.vertices[f[:, 0]] + mesh.vertices[f[:, 1]] + mesh.vertices[f[:, 2]]) / 3.0
-    outer, inner = light_intensity(centroids, mesh.face_normals(), lights)
     front, back = _base_colors(mesh, settings)
     if front.ndim == 2:
         front = (front[f[:, 0]] + front[f[:, 1]] + front[f[:, 2]]) / 3.0
     if back.ndim == 2:
         back = (back[f[:, 0]] + back[f[:, 1]] + back[f[:, 2]]) / 3.0
-    return apparent_color(outer, front), apparent_color(inner, back)
+    return shade_points(centroids, mesh.face_normals(), lights, front, back, workers)
 
 
 def validate_settings(settings: RenderSettings) -> None:
@@ -246,35 +240,34 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     width, height = settings.image_size()
     check_budget(width, height, aa, mesh.n_vertices, mesh.n_faces, settings)
 
-    used = used_vertices(mesh)
-    sphere = bounding_sphere(used)
+    used = used_mask(mesh)
+    sphere = bounding_sphere(mesh.vertices, used)
     camera = settings.camera
     if camera is None:
-        camera = frame(used, width, height, settings.azimuth, settings.elevation, settings.fov,
-                       settings.ortho, settings.zoom)
-
-    t = time.perf_counter()
-    vertex_colors = None
-    face_f = face_b = np.zeros((1, 3), dtype=np.float32)
-    var_f = var_b = None
-    front, back = _base_colors(mesh, settings)
-    if settings.shade == "gouraud":
-        var_f, var_b = shade_vertices(mesh, camera, settings, sphere)
-        vertex_colors = var_f
-        mode = MODE_VARYINGS
-    elif settings.shade == "flat":
-        face_f, face_b = shade_faces(mesh, camera, settings, sphere)
-        mode = MODE_FACE
-    elif front.ndim == 2 or back.ndim == 2:
-        n = mesh.n_vertices
-        var_f = np.ascontiguousarray(np.broadcast_to(front, (n, 3)), dtype=np.float32)
-        var_b = np.ascontiguousarray(np.broadcast_to(back, (n, 3)), dtype=np.float32)
-        mode = MODE_VARYINGS
-    else:
-        mode = MODE_CONSTANT
-    timings["shade"] = time.perf_counter() - t
-
+        camera = frame(mesh.vertices, width, height, settings.azimuth, settings.elevation, settings.fov,
+                       settings.ortho, settings.zoom, used=used)
     with Workers(settings.threads) as workers:
+        t = time.perf_counter()
+        vertex_colors = None
+        face_f = face_b = np.zeros((1, 3), dtype=np.float32)
+        var_f = var_b = None
+        front, back = _base_colors(mesh, settings)
+        if settings.shade == "gouraud":
+            var_f, var_b = shade_vertices(mesh, camera, settings, sphere, workers)
+            vertex_colors = var_f
+            mode = MODE_VARYINGS
+        elif settings.shade == "flat":
+            face_f, face_b = shade_faces(mesh, camera, settings, sphere, workers)
+            mode = MODE_FACE
+        elif front.ndim == 2 or back.ndim == 2:
+            n = mesh.n_vertices
+            var_f = np.ascontiguousarray(np.broadcast_to(front, (n, 3)), dtype=np.float32)
+            var_b = np.ascontiguousarray(np.broadcast_to(back, (n, 3)), dtype=np.float32)
+            mode = MODE_VARYINGS
+        else:
+            mode = MODE_CONSTANT
+        timings["shade"] = time.perf_counter() - t
+
         t = time.perf_counter()
         clip = raster.transform(mesh.vertices, camera.view_projection(), workers=workers)
         target = raster.rasterize(clip, mesh.faces, width * aa, height * aa, var_f,

@@ -544,3 +544,56 @@ def apparent_color(intensity, rgb) -> np.ndarray:
     c = np.multiply(np.asarray(intensity, dtype=np.float64), np.asarray(rgb, dtype=np.float64))
     np.clip(c, 0.0, 1.0, out=c)
     return c.astype(np.float32)
+
+
+# ---------------------------------------------------------------------------
+# the fast path: the same model in a kernel
+
+_KIND_CODES = MappingProxyType({"ambient": 0, "directional": 1, "point": 2, "parallel-point": 3})
+
+
+def light_table(lights) -> np.ndarray:
+    """(L, 12) float64 rows for :func:`surfcli.kernels.lighting._shade` from WorldLights."""
+    table = np.zeros((len(lights), 12), dtype=np.float64)
+    for row, light in zip(table, lights):
+        row[0] = _KIND_CODES[light.kind]
+        row[1] = light.intensity
+        row[2:5] = light.color
+        if light.direction is not None:
+            row[5:8] = light.direction
+        if light.position is not None:
+            row[8:11] = light.position
+        row[11] = light.min_distance
+    return table
+
+
+def shade_points(points, normals, lights, front_rgb, back_rgb, workers=None):
+    """Apparent colours of both sides at points: ((k, 3) float32 outer, (k, 3) float32 inner).
+
+    The same model as :func:`light_intensity` followed by :func:`apparent_color`,
+    computed in one pass by a kernel.  front_rgb / back_rgb: (3,) or (k, 3)
+    true colours.  workers: a :class:`surfcli.workers.Workers` to split the points.
+    """
+    from .kernels import registry
+    from .workers import Workers, chunks
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    nrm = np.ascontiguousarray(normals, dtype=np.float32)
+    k = len(pts)
+    base_f = np.ascontiguousarray(np.asarray(front_rgb, dtype=np.float32).reshape(-1, 3))
+    base_b = np.ascontiguousarray(np.asarray(back_rgb, dtype=np.float32).reshape(-1, 3))
+    for base in (base_f, base_b):
+        if len(base) not in (1, k):
+            raise ValueError("a true colour must be one RGB triple or one per point")
+    table = light_table(lights)
+    out_f = np.empty((k, 3), dtype=np.float32)
+    out_b = np.empty((k, 3), dtype=np.float32)
+    shade = registry.get()._shade
+    own = workers is None
+    workers = workers or Workers(1)
+    try:
+        workers.map(lambda lo, hi: shade(pts, nrm, table, base_f, base_b, out_f, out_b, lo, hi),
+                    chunks(k, workers.threads))
+    finally:
+        if own:
+            workers.close()
+    return out_f, out_b

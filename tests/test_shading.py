@@ -505,3 +505,36 @@ def test_light_constructor_validates():
         Light("directional", 1.0)
     with pytest.raises(ValueError):
         Light("point", 1.0)
+
+
+# ---------------------------------------------------------------------------
+# the kernel fast path against the numpy statement of the model
+
+def test_shade_points_kernel_matches_numpy_reference():
+    from surfcli.shading import shade_points
+    from surfcli.workers import Workers
+    rng = np.random.default_rng(11)
+    k = 5000
+    pts = rng.uniform(-2, 2, size=(k, 3))
+    nrm = rng.normal(size=(k, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm[:7] = 0.0                                        # zero normals: ambient only
+    lights = resolve_lights([
+        parse_light("ambient 0.15 color=#ffeecc"),
+        parse_light("directional dir=-1,2,3 intensity=0.6 color=0.9,0.8,1"),
+        parse_light("point pos=0.5,3,1 intensity=4 space=world color=orange"),
+        parse_light("parallel-point dir=0.2,0.1,1 at=0,0,1.5 intensity=2 space=world"),
+    ], np.eye(4), np.zeros(3), 3.5)
+    front = rng.uniform(0, 1, size=(k, 3))
+    back = np.array([0.9, 0.4, 0.1])
+    outer, inner = light_intensity(pts, nrm, lights)
+    want_f = apparent_color(outer, front)
+    want_b = apparent_color(inner, back)
+    for threads in (1, 2):
+        with Workers(threads) as w:
+            got_f, got_b = shade_points(pts, nrm, lights, front, back, w)
+        np.testing.assert_allclose(got_f, want_f, atol=2e-6)
+        np.testing.assert_allclose(got_b, want_b, atol=2e-6)
+    # the test is sharp: the point light alone changes the answer
+    o2, _ = light_intensity(pts, nrm, [lt for lt in lights if lt.kind != "point"])
+    assert np.abs(apparent_color(o2, front) - want_f).max() > 0.05

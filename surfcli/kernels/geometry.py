@@ -1,8 +1,10 @@
-"""Geometry kernels: the seed's face normals and their per-vertex averages."""
+"""Geometry kernels: face validity, grid tessellation, the seed's normals, bounds and view extents."""
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from . import kernel
 
@@ -50,3 +52,165 @@ def _vertex_normals(vertices, faces, out):
             out[v, 0] = 0.0
             out[v, 1] = 0.0
             out[v, 2] = 0.0
+
+
+@kernel
+def _valid_faces(vertices, faces, keep):
+    """keep (m,) u1 = 1 for faces with finite corners, distinct indices and nonzero area.
+
+    Returns the number kept.  The area test is the seed's cross product
+    (P2 - P1) x (P3 - P1) != 0 (finite), so exactly the faces with a normal.
+    """
+    kept = 0
+    for f in range(faces.shape[0]):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ok = a != b and b != c and a != c
+        if ok:
+            ux = vertices[b, 0] - vertices[a, 0]
+            uy = vertices[b, 1] - vertices[a, 1]
+            uz = vertices[b, 2] - vertices[a, 2]
+            wx = vertices[c, 0] - vertices[a, 0]
+            wy = vertices[c, 1] - vertices[a, 1]
+            wz = vertices[c, 2] - vertices[a, 2]
+            nx = uy * wz - uz * wy
+            ny = uz * wx - ux * wz
+            nz = ux * wy - uy * wx
+            n2 = nx * nx + ny * ny + nz * nz
+            ok = math.isfinite(n2) and n2 > 0.0
+            for v in (a, b, c):
+                for d in range(3):
+                    if not math.isfinite(vertices[v, d]):
+                        ok = False
+        keep[f] = 1 if ok else 0
+        kept += 1 if ok else 0
+    return kept
+
+
+@kernel
+def _grid_faces(rows, cols, flip, out):
+    """out (2 (rows-1) (cols-1), 3) i4: two triangles per cell of a row-major grid.
+
+    Cell (r, c) with corners a = r*cols + c, b = a + 1, d = a + cols, e = d + 1
+    becomes (a, b, e) and (a, e, d), counter-clockwise when columns run along
+    +x and rows along +y; flip reverses both.
+    """
+    t = 0
+    for r in range(rows - 1):
+        for c in range(cols - 1):
+            a = r * cols + c
+            b = a + 1
+            d = a + cols
+            e = d + 1
+            if flip:
+                out[t, 0] = a
+                out[t, 1] = e
+                out[t, 2] = b
+                out[t + 1, 0] = a
+                out[t + 1, 1] = d
+                out[t + 1, 2] = e
+            else:
+                out[t, 0] = a
+                out[t, 1] = b
+                out[t, 2] = e
+                out[t + 1, 0] = a
+                out[t + 1, 1] = e
+                out[t + 1, 2] = d
+            t += 2
+
+
+@kernel
+def _used_mask(faces, used):
+    """used (n,) u1 = 1 for every vertex some face refers to."""
+    used[:] = 0
+    for f in range(faces.shape[0]):
+        used[faces[f, 0]] = 1
+        used[faces[f, 1]] = 1
+        used[faces[f, 2]] = 1
+
+
+@kernel
+def _bounds(points, used, out):
+    """out (7,) f8 = bbox min (3), bbox max (3) of the used finite points, then
+    their largest distance from the bbox centre.  Returns the count of such points."""
+    lo0 = np.inf
+    lo1 = np.inf
+    lo2 = np.inf
+    hi0 = -np.inf
+    hi1 = -np.inf
+    hi2 = -np.inf
+    count = 0
+    for v in range(points.shape[0]):
+        x = points[v, 0]
+        y = points[v, 1]
+        z = points[v, 2]
+        if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            continue
+        count += 1
+        lo0 = min(lo0, x)
+        lo1 = min(lo1, y)
+        lo2 = min(lo2, z)
+        hi0 = max(hi0, x)
+        hi1 = max(hi1, y)
+        hi2 = max(hi2, z)
+    c0 = 0.5 * (lo0 + hi0)
+    c1 = 0.5 * (lo1 + hi1)
+    c2 = 0.5 * (lo2 + hi2)
+    r2 = 0.0
+    for v in range(points.shape[0]):
+        x = points[v, 0]
+        y = points[v, 1]
+        z = points[v, 2]
+        if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            continue
+        d = (x - c0) * (x - c0) + (y - c1) * (y - c1) + (z - c2) * (z - c2)
+        r2 = max(r2, d)
+    out[0] = lo0
+    out[1] = lo1
+    out[2] = lo2
+    out[3] = hi0
+    out[4] = hi1
+    out[5] = hi2
+    out[6] = math.sqrt(r2)
+    return count
+
+
+@kernel
+def _view_extents(points, used, view, ortho, out):
+    """out (6,) f8 = min/max of the projected x, y and of the depth -z_eye of
+    the used finite points: x' = x_eye / depth (perspective) or x_eye (ortho)."""
+    xmin = np.inf
+    xmax = -np.inf
+    ymin = np.inf
+    ymax = -np.inf
+    dmin = np.inf
+    dmax = -np.inf
+    for v in range(points.shape[0]):
+        x = points[v, 0]
+        y = points[v, 1]
+        z = points[v, 2]
+        if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            continue
+        ex = view[0, 0] * x + view[0, 1] * y + view[0, 2] * z + view[0, 3]
+        ey = view[1, 0] * x + view[1, 1] * y + view[1, 2] * z + view[1, 3]
+        ez = view[2, 0] * x + view[2, 1] * y + view[2, 2] * z + view[2, 3]
+        d = -ez
+        if ortho:
+            px = ex
+            py = ey
+        else:
+            px = ex / d
+            py = ey / d
+        xmin = min(xmin, px)
+        xmax = max(xmax, px)
+        ymin = min(ymin, py)
+        ymax = max(ymax, py)
+        dmin = min(dmin, d)
+        dmax = max(dmax, d)
+    out[0] = xmin
+    out[1] = xmax
+    out[2] = ymin
+    out[3] = ymax
+    out[4] = dmin
+    out[5] = dmax

@@ -5,6 +5,11 @@ layouts, so one tiny call of each, with exactly those types, brings every
 kernel in from Numba's on-disk cache (or compiles it) before real work starts.
 That keeps JIT time out of the stage timings and lets ``--timings`` print a
 separate ``compile:`` line whenever compilation really happened.
+
+With the ahead-of-time extension in use (``registry.get().kind == "aot"``,
+see :mod:`surfcli.kernels.aot`) there is nothing to compile or load: the
+answer is ``(False, None)`` and neither Numba nor the kernel modules are
+imported.
 """
 
 from __future__ import annotations
@@ -13,31 +18,57 @@ import time
 
 import numpy as np
 
-from . import raster as kr
-from . import resolve as kv
-
-KERNELS = (kr._project, kr._setup_one, kr._setup, kr._clip, kr._setup_sub, kr._bin_count,
-           kr._bin_fill, kr._raster_band, kv._resolve, kv._to_byte)
+from . import registry
 
 
-def _misses() -> int:
-    return sum(sum(k.stats.cache_misses.values()) for k in KERNELS)
+def jit_kernels() -> tuple:
+    """The JIT dispatchers the warm-up brings in (imports Numba)."""
+    ns = registry.get("jit")
+    return tuple(getattr(ns, name) for names in registry.KERNELS.values() for name in names)
+
+
+def __getattr__(name):
+    if name == "KERNELS":           # the JIT dispatchers, imported on first use
+        return jit_kernels()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _misses(kernels) -> int:
+    return sum(sum(k.stats.cache_misses.values()) for k in kernels)
 
 
 def ensure_compiled() -> tuple[bool, float | None]:
     """(compiled, seconds): seconds is None when the kernels were already loaded."""
-    if all(k.signatures for k in KERNELS):
+    if registry.get().kind == "aot":
+        return False, None
+    from . import geometry as kg
+    from . import resolve as kv
+    kernels = jit_kernels()
+    if all(k.signatures for k in kernels):
         return False, None
     from ..raster import rasterize
-    before = _misses()
+    before = _misses(kernels)
     t = time.perf_counter()
     # one triangle crossing the near plane (exercises clipping) with 3 varyings
     clip = np.array([[-0.5, -0.5, 0.0, 1.0], [0.5, -0.5, 0.0, 1.0], [0.0, 0.5, -3.0, 1.0]])
     faces = np.array([[0, 1, 2]], dtype=np.int32)
     var = np.ones((3, 3), dtype=np.float32)
+    from ..raster import transform
+    clip = transform(clip[:, :3], np.eye(4), threads=1)
+    clip[2, 2] = -3.0
     res = rasterize(clip, faces, 4, 4, var, var * 0.5, count=True, threads=1)
     out = np.empty((2, 2, 3), dtype=np.uint8)
     face = np.zeros((1, 3), dtype=np.float32)
     const = np.zeros(3, dtype=np.float32)
-    kv._resolve(res.prim, res.varyings, face, face, const, const, kv.MODE_VARYINGS, const, 2, out, 0, 2)
-    return _misses() > before, time.perf_counter() - t
+    kv._resolve(res.prim, res.planes, face, face, const, const, kv.MODE_VARYINGS, const, 2, out, 0, 2)
+    kg._vertex_normals(clip[:, :3].copy(), faces, np.empty((3, 3), dtype=np.float32))
+    kg._valid_faces(clip[:, :3].copy(), faces, np.empty(1, dtype=np.uint8))
+    kg._grid_faces(2, 2, False, np.empty((2, 3), dtype=np.int32))
+    used = np.ones(3, dtype=np.uint8)
+    kg._used_mask(faces, used)
+    kg._bounds(clip[:, :3].copy(), used, np.empty(7))
+    kg._view_extents(clip[:, :3].copy(), used, np.eye(4), False, np.empty(6))
+    from . import lighting as kl
+    lights = np.zeros((1, kl.LIGHT_COLUMNS))
+    kl._shade(clip[:, :3].copy(), np.ones((3, 3), dtype=np.float32), lights, var, var, var.copy(), var.copy(), 0, 3)
+    return _misses(kernels) > before, time.perf_counter() - t

@@ -29,11 +29,8 @@ def _axis(rng, count):
 
 
 def _finish(vertices, rows, cols, name, flip, weld=False) -> Mesh:
-    faces = grid_faces(rows, cols)
-    if flip:
-        # exactly one parameter runs backwards: keep x_u x x_v (or +z) outside
-        faces = np.ascontiguousarray(faces[:, ::-1])
-    faces = drop_bad_faces(vertices, faces)
+    # flip when exactly one parameter runs backwards: x_u x x_v (or +z) stays outside
+    faces = drop_bad_faces(vertices, grid_faces(rows, cols, flip))
     if len(faces) == 0:
         raise MeshError("nothing to draw: the expression is undefined (NaN or inf) everywhere on the grid")
     if weld:

@@ -28,6 +28,8 @@ import numpy as np
 from .workers import Workers, chunks
 
 MAX_SIDE = 1 << 18          # the fixed-point range of the kernels allows this many pixels a side
+TILE_W = 128                # screen tiles: 128 x 16 samples of depth, id and 3 varyings fit in L1
+TILE_H = 16
 CULL_MODES = {"none": 0, "back": 1, "front": 2}
 
 
@@ -95,8 +97,24 @@ def transform(world: np.ndarray, matrix: np.ndarray, threads: int | None = None,
     return out
 
 
-def _band_height(height: int, threads: int) -> int:
-    return int(min(32, max(8, -(-height // (16 * threads)))))
+def _deal(per_tile: np.ndarray, threads: int) -> list[np.ndarray]:
+    """Split the non-empty tiles into `threads` lists of about equal work.
+
+    Work is estimated as triangles + a constant per tile; tiles go, heaviest
+    first, to the least loaded list.  Which thread fills a tile never changes
+    the picture: tiles do not overlap.
+    """
+    tiles = np.flatnonzero(per_tile)
+    if threads == 1 or len(tiles) <= 1:
+        return [tiles.astype(np.int32)]
+    order = tiles[np.argsort(-per_tile[tiles], kind="stable")]
+    load = [0.0] * threads
+    lists: list[list[int]] = [[] for _ in range(threads)]
+    for tile in order.tolist():
+        k = load.index(min(load))
+        lists[k].append(tile)
+        load[k] += float(per_tile[tile]) + 64.0
+    return [np.array(sorted(lst), dtype=np.int32) for lst in lists]
 
 
 def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back=None,
@@ -227,33 +245,38 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
             drawn += d2
             culled += c2
 
-    # 4. bin by horizontal band, keeping submission order inside each band
-    band_h = _band_height(H, T)
-    n_bands = -(-H // band_h)
-    counts = np.zeros((len(face_chunks), n_bands), dtype=np.int64)
-    workers.map(lambda c, lo, hi: kr._bin_count(state, sub_start, m, tri, band_h, counts[c], lo, hi),
+    # 4. bin by screen tile, keeping submission order inside each tile
+    n_tx = -(-W // TILE_W)
+    n_ty = -(-H // TILE_H)
+    n_tiles = n_tx * n_ty
+    counts = np.zeros((len(face_chunks), n_tiles), dtype=np.int64)
+    none = np.zeros(1, dtype=np.int64)
+    no_bins = np.zeros(1, dtype=np.int32)
+    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, TILE_W, TILE_H, n_tx, counts[c], none,
+                                          no_bins, False, lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
-    per_band = counts.sum(axis=0)
-    band_start = np.zeros(n_bands + 1, dtype=np.int64)
-    np.cumsum(per_band, out=band_start[1:])
-    cursor = np.ascontiguousarray(band_start[None, :-1] + np.cumsum(counts, axis=0) - counts)
-    bins = np.empty(int(band_start[-1]), dtype=np.int32)
-    workers.map(lambda c, lo, hi: kr._bin_fill(state, sub_start, m, tri, band_h, cursor[c], bins, lo, hi),
+    per_tile = counts.sum(axis=0)
+    tile_start = np.zeros(n_tiles + 1, dtype=np.int64)
+    np.cumsum(per_tile, out=tile_start[1:])
+    cursor = np.ascontiguousarray(tile_start[None, :-1] + np.cumsum(counts, axis=0) - counts)
+    bins = np.empty(int(tile_start[-1]), dtype=np.int32)
+    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, TILE_W, TILE_H, n_tx, none, cursor[c],
+                                          bins, True, lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
 
-    # 5. fill each band; heaviest bands first for a better balance
+    # 5. fill the tiles: each thread gets a fixed list, balanced by triangle count
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
+    lists = _deal(per_tile, T)
 
-    def band(b):
+    def fill(tiles):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)
         mrow = np.empty(W, dtype=np.float32)
         wrow = np.empty(W, dtype=np.float64)
-        return kr._raster_band(b * band_h, min(H, (b + 1) * band_h), bins, band_start[b], band_start[b + 1],
-                               tri, sv, var_f, var_b, target.depth, target.prim, target.planes, cnt,
-                               bool(depth_test), bool(count), scratch, mrow, wrow)
+        return kr._raster_tiles(tiles, TILE_W, TILE_H, n_tx, tile_start, bins, tri, sv, var_f, var_b,
+                                target.depth, target.prim, target.planes, cnt,
+                                bool(depth_test), bool(count), scratch, mrow, wrow)
 
-    order = np.argsort(-per_band, kind="stable")
-    frags = workers.map(band, [(int(b),) for b in order if per_band[b] > 0])
+    frags = workers.map(fill, [(t,) for t in lists if len(t)])
     return {"triangles": m, "culled": culled, "clipped": nclip, "drawn": drawn,
             "fragments": int(sum(frags))}

@@ -13,10 +13,9 @@ The pipeline (driven by :mod:`surfcli.raster`) is:
 3. :func:`_clip` — the rare faces that cross a plane are clipped in homogeneous
    clip space (Sutherland-Hodgman), carrying their varyings, and fanned into
    new triangles that keep the original face index.
-4. :func:`_bin_count` / :func:`_bin_fill` — triangles are listed per
-   horizontal screen band, in submission order.
-5. :func:`_raster_band` — each band is filled independently (so threads never
-   write the same pixel), with a z-buffer (smaller NDC z wins, cleared to
+4. :func:`_bin` — triangles are listed per screen tile, in submission order.
+5. :func:`_raster_tiles` — each tile is filled independently (so threads never
+   write the same pixel, and a tile's buffers stay in cache), with a z-buffer (smaller NDC z wins, cleared to
    +inf), the top-left fill rule on the snapped integer coordinates, and
    perspective-correct interpolation of any number of varyings.
 
@@ -369,309 +368,366 @@ def _setup_sub(sub_faces, sub_face_id, sv, width, height, cull, tri, offset):
 
 
 @kernel
-def _bin_count(state, sub_start, n_faces, tri, band_h, counts, lo, hi):
-    """counts (n_bands,) i8: how many band entries faces[lo:hi] produce."""
-    for f in range(lo, hi):
-        s = state[f]
-        if s == TRI_DRAW:
-            b0 = tri[f, 5] // band_h
-            b1 = tri[f, 7] // band_h
-            for b in range(b0, b1 + 1):
-                counts[b] += 1
-        elif s == TRI_CLIP:
-            for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
-                if tri[t, 4] <= tri[t, 6]:
-                    b0 = tri[t, 5] // band_h
-                    b1 = tri[t, 7] // band_h
-                    for b in range(b0, b1 + 1):
-                        counts[b] += 1
+def _bin_one(tri, t, tile_w, tile_h, n_tx, counts, cursor, bins, fill):
+    """Count (fill=False) or append (fill=True) triangle t in every tile its box touches."""
+    tx0 = tri[t, 4] // tile_w
+    tx1 = tri[t, 6] // tile_w
+    for ty in range(tri[t, 5] // tile_h, tri[t, 7] // tile_h + 1):
+        for tx in range(tx0, tx1 + 1):
+            tile = ty * n_tx + tx
+            if fill:
+                bins[cursor[tile]] = t
+                cursor[tile] += 1
+            else:
+                counts[tile] += 1
 
 
 @kernel
-def _bin_fill(state, sub_start, n_faces, tri, band_h, cursor, bins, lo, hi):
-    """Append faces[lo:hi] (and their clipped pieces) to their bands, in order."""
+def _bin(state, sub_start, n_faces, tri, tile_w, tile_h, n_tx, counts, cursor, bins, fill, lo, hi):
+    """Bin faces[lo:hi] (and their clipped pieces, right after them) into screen tiles.
+
+    fill=False counts into counts (n_tiles,) i8; fill=True appends triangle
+    indices to bins at cursor (n_tiles,) i8, keeping submission order.
+    """
     for f in range(lo, hi):
         s = state[f]
         if s == TRI_DRAW:
-            b0 = tri[f, 5] // band_h
-            b1 = tri[f, 7] // band_h
-            for b in range(b0, b1 + 1):
-                bins[cursor[b]] = f
-                cursor[b] += 1
+            _bin_one(tri, f, tile_w, tile_h, n_tx, counts, cursor, bins, fill)
         elif s == TRI_CLIP:
             for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
                 if tri[t, 4] <= tri[t, 6]:
-                    b0 = tri[t, 5] // band_h
-                    b1 = tri[t, 7] // band_h
-                    for b in range(b0, b1 + 1):
-                        bins[cursor[b]] = t
-                        cursor[b] += 1
+                    _bin_one(tri, t, tile_w, tile_h, n_tx, counts, cursor, bins, fill)
 
+
+# The span kernels index their rows from 0 through slices: with indices known
+# to be non-negative Numba emits no wrap-around code and the compiler
+# vectorises the loops, even where they are not inlined.
 
 @kernel
 def _span0(i0, i1, pid, zc, dz, drow, prow):
     """Depth-test and write columns [i0, i1) of one row: depth and primitive id.
 
-    Branch-free, with every old value loaded unconditionally, so that the
-    compiler vectorises the loop.
+    Branch-free, with every old value loaded unconditionally.
     """
-    for i in range(i0, i1):
-        zf = np.float32(zc + i * dz)
-        old = drow[i]
-        po = prow[i]
+    d = drow[i0:i1]
+    p = prow[i0:i1]
+    z0 = zc + i0 * dz
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        po = p[k]
         m = zf < old
-        drow[i] = zf if m else old
-        prow[i] = pid if m else po
+        d[k] = zf if m else old
+        p[k] = pid if m else po
 
 
 @kernel
 def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2):
     """_span0 plus three perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw)."""
-    for i in range(i0, i1):
-        zf = np.float32(zc + i * dz)
-        old = drow[i]
-        po = prow[i]
-        o0 = r0[i]
-        o1 = r1[i]
-        o2 = r2[i]
+    d = drow[i0:i1]
+    p = prow[i0:i1]
+    s0 = r0[i0:i1]
+    s1 = r1[i0:i1]
+    s2 = r2[i0:i1]
+    z0 = zc + i0 * dz
+    w0 = wc + i0 * dw
+    b0 = c0 + i0 * d0
+    b1 = c1 + i0 * d1
+    b2 = c2 + i0 * d2
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        po = p[k]
+        o0 = s0[k]
+        o1 = s1[k]
+        o2 = s2[k]
         m = zf < old
-        drow[i] = zf if m else old
-        prow[i] = pid if m else po
-        wv = 1.0 / (wc + i * dw)
-        v0 = np.float32((c0 + i * d0) * wv)
-        v1 = np.float32((c1 + i * d1) * wv)
-        v2 = np.float32((c2 + i * d2) * wv)
-        r0[i] = v0 if m else o0
-        r1[i] = v1 if m else o1
-        r2[i] = v2 if m else o2
+        d[k] = zf if m else old
+        p[k] = pid if m else po
+        wv = 1.0 / (w0 + k * dw)
+        v0 = np.float32((b0 + k * d0) * wv)
+        v1 = np.float32((b1 + k * d1) * wv)
+        v2 = np.float32((b2 + k * d2) * wv)
+        s0[k] = v0 if m else o0
+        s1[k] = v1 if m else o1
+        s2[k] = v2 if m else o2
 
 
 @kernel
 def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow):
-    """_span0 that also records the depth test's outcome (1 or 0) in mrow (f4)."""
-    for i in range(i0, i1):
-        zf = np.float32(zc + i * dz)
-        old = drow[i]
-        po = prow[i]
+    """_span0 that also records the depth test's outcome (1 or 0) in mrow[i0:i1] (f4)."""
+    d = drow[i0:i1]
+    p = prow[i0:i1]
+    mk = mrow[i0:i1]
+    z0 = zc + i0 * dz
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        po = p[k]
         m = zf < old
-        drow[i] = zf if m else old
-        prow[i] = pid if m else po
-        mrow[i] = np.float32(1.0) if m else np.float32(0.0)
+        d[k] = zf if m else old
+        p[k] = pid if m else po
+        mk[k] = np.float32(1.0) if m else np.float32(0.0)
 
 
 @kernel
-def _span_varying(i0, i1, c, d, wrow, mrow, vrow):
-    """One varying (c + i d) * wrow[i] written where mrow[i] is set."""
-    for i in range(i0, i1):
-        v = np.float32((c + i * d) * wrow[i])
-        o = vrow[i]
-        vrow[i] = v if mrow[i] != 0.0 else o
+def _span_varying(i0, i1, c, dc, wrow, mrow, vrow):
+    """One varying (c + i dc) * wrow[i] written where mrow[i] is set, i in [i0, i1)."""
+    w = wrow[i0:i1]
+    mk = mrow[i0:i1]
+    v = vrow[i0:i1]
+    b = c + i0 * dc
+    for k in range(i1 - i0):
+        x = np.float32((b + k * dc) * w[k])
+        o = v[k]
+        v[k] = x if mk[k] != 0.0 else o
 
 
 @kernel
-def _raster_band(row0, row1, bins, lo, hi, tri, sv, var_f, var_b, depth, prim, vbuf, cnt,
-                 depth_test, do_count, scratch, mrow, wrow):
-    """Fill triangles bins[lo:hi] into rows [row0, row1) of the buffers.
+def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f, var_b,
+                  depth, prim, vbuf, cnt, depth_test, do_count, scratch, mrow, wrow):
+    """Fill every screen tile listed in tiles (k,) i4 with its triangles.
+
+    Tile id = ty * n_tx + tx covers columns [tx tile_w, (tx+1) tile_w) and rows
+    [ty tile_h, (ty+1) tile_h); its triangles are bins[tile_start[id]:
+    tile_start[id+1]], in submission order.  A tile's buffers stay in cache
+    while all its triangles are drawn, and no two tiles share a pixel, so
+    tiles may be filled concurrently.
 
     depth (H,W) f4, prim (H,W) i4, vbuf (K,H,W) f4 (one plane per varying),
     cnt (H,W) i4 (used when do_count).  Scratch: scratch (4, K) f8, mrow (W,)
     f4, wrow (W,) f8.  Returns the number of fragments generated.
     """
+    H = depth.shape[0]
+    W = depth.shape[1]
     K = vbuf.shape[0]
     frags = 0
     a_base = scratch[0]
     a_di = scratch[1]
     a_dj = scratch[2]
     a_row = scratch[3]
-    for q in range(lo, hi):
-        t = bins[q]
-        bx0 = tri[t, 4]
-        by0 = tri[t, 5]
-        bx1 = tri[t, 6]
-        by1 = tri[t, 7]
-        ry0 = max(by0, row0)
-        ry1 = min(by1, row1 - 1)
-        if ry0 > ry1:
-            continue
-        v0 = tri[t, 0]
-        v1 = tri[t, 1]
-        v2 = tri[t, 2]
-        pid = tri[t, 3]
-        X0 = np.int64(sv[v0, 0])
-        Y0 = np.int64(sv[v0, 1])
-        X1 = np.int64(sv[v1, 0])
-        Y1 = np.int64(sv[v1, 1])
-        X2 = np.int64(sv[v2, 0])
-        Y2 = np.int64(sv[v2, 1])
-        # edge v1->v2 (weight of v0), v2->v0 (v1), v0->v1 (v2)
-        A0 = Y1 - Y2
-        B0 = X2 - X1
-        A1 = Y2 - Y0
-        B1 = X0 - X2
-        A2 = Y0 - Y1
-        B2 = X1 - X0
-        # edge a->b has dX = B and dY = -A: a top edge has A == 0 and B > 0,
-        # a left edge A > 0; samples exactly on other edges are outside.
-        bias0 = 0 if ((A0 == 0 and B0 > 0) or A0 > 0) else -1
-        bias1 = 0 if ((A1 == 0 and B1 > 0) or A1 > 0) else -1
-        bias2 = 0 if ((A2 == 0 and B2 > 0) or A2 > 0) else -1
-        px = np.int64(bx0) * SUBPIXEL + HALF
-        py = np.int64(ry0) * SUBPIXEL + HALF
-        E0 = B0 * (py - Y1) + A0 * (px - X1)
-        E1 = B1 * (py - Y2) + A1 * (px - X2)
-        E2 = B2 * (py - Y0) + A2 * (px - X0)
-        area = E0 + E1 + E2
-        inv_area = 1.0 / area
-        # plane equations relative to pixel (bx0, ry0)
-        z0 = sv[v0, 2]
-        z1 = sv[v1, 2]
-        z2 = sv[v2, 2]
-        fa0 = A0 * SUBPIXEL * inv_area
-        fa1 = A1 * SUBPIXEL * inv_area
-        fa2 = A2 * SUBPIXEL * inv_area
-        fb0 = B0 * SUBPIXEL * inv_area
-        fb1 = B1 * SUBPIXEL * inv_area
-        fb2 = B2 * SUBPIXEL * inv_area
-        l0 = E0 * inv_area
-        l1 = E1 * inv_area
-        l2 = E2 * inv_area
-        z_base = z0 * l0 + z1 * l1 + z2 * l2
-        z_di = z0 * fa0 + z1 * fa1 + z2 * fa2
-        z_dj = z0 * fb0 + z1 * fb1 + z2 * fb2
-        if K > 0:
-            iw0 = sv[v0, 3]
-            iw1 = sv[v1, 3]
-            iw2 = sv[v2, 3]
-            w_base = iw0 * l0 + iw1 * l1 + iw2 * l2
-            w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
-            w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2
-            if (pid & 1) == 1:
-                var = var_b
-            else:
-                var = var_f
-            for k in range(K):
-                q0 = var[v0, k] * iw0
-                q1 = var[v1, k] * iw1
-                q2 = var[v2, k] * iw2
-                a_base[k] = q0 * l0 + q1 * l1 + q2 * l2
-                a_di[k] = q0 * fa0 + q1 * fa1 + q2 * fa2
-                a_dj[k] = q0 * fb0 + q1 * fb1 + q2 * fb2
-        else:
-            w_base = 0.0
-            w_di = 0.0
-            w_dj = 0.0
-            var = var_f
-        s0 = A0 * SUBPIXEL
-        s1 = A1 * SUBPIXEL
-        s2 = A2 * SUBPIXEL
-        nx = bx1 - bx0 + 1
-        e0r = E0 + bias0
-        e1r = E1 + bias1
-        e2r = E2 + bias2
-        small = nx <= 6
-        for j in range(ry0, ry1 + 1):
-            dj = j - ry0
-            # span of columns t in [tlo, thi] where all e + t*s >= 0
+    for tt in range(tiles.shape[0]):
+        tile = tiles[tt]
+        row0 = (tile // n_tx) * tile_h
+        row1 = min(H, row0 + tile_h)
+        col0 = (tile % n_tx) * tile_w
+        col1 = min(W, col0 + tile_w)
+        lo = tile_start[tile]
+        hi = tile_start[tile + 1]
+        for q in range(lo, hi):
+            t = bins[q]
+            bx0 = tri[t, 4]
+            by0 = tri[t, 5]
+            bx1 = tri[t, 6]
+            by1 = tri[t, 7]
+            ry0 = max(by0, row0)
+            ry1 = min(by1, row1 - 1)
+            if ry0 > ry1:
+                continue
+            cx0 = max(bx0, col0)
+            cx1 = min(bx1, col1 - 1)
+            if cx0 > cx1:
+                continue
+            v0 = tri[t, 0]
+            v1 = tri[t, 1]
+            v2 = tri[t, 2]
+            pid = tri[t, 3]
+            X0 = np.int64(sv[v0, 0])
+            Y0 = np.int64(sv[v0, 1])
+            X1 = np.int64(sv[v1, 0])
+            Y1 = np.int64(sv[v1, 1])
+            X2 = np.int64(sv[v2, 0])
+            Y2 = np.int64(sv[v2, 1])
+            # edge v1->v2 (weight of v0), v2->v0 (v1), v0->v1 (v2)
+            A0 = Y1 - Y2
+            B0 = X2 - X1
+            A1 = Y2 - Y0
+            B1 = X0 - X2
+            A2 = Y0 - Y1
+            B2 = X1 - X0
+            # edge a->b has dX = B and dY = -A: a top edge has A == 0 and B > 0,
+            # a left edge A > 0; samples exactly on other edges are outside.
+            # (branch-free: the orientation of mesh edges is unpredictable)
+            bias0 = np.int64(A0 > 0) + np.int64(A0 == 0) * np.int64(B0 > 0) - 1
+            bias1 = np.int64(A1 > 0) + np.int64(A1 == 0) * np.int64(B1 > 0) - 1
+            bias2 = np.int64(A2 > 0) + np.int64(A2 == 0) * np.int64(B2 > 0) - 1
+            px = np.int64(bx0) * SUBPIXEL + HALF
+            py = np.int64(ry0) * SUBPIXEL + HALF
+            E0 = B0 * (py - Y1) + A0 * (px - X1)
+            E1 = B1 * (py - Y2) + A1 * (px - X2)
+            E2 = B2 * (py - Y0) + A2 * (px - X0)
+            area = E0 + E1 + E2
+            s0 = A0 * SUBPIXEL
+            s1 = A1 * SUBPIXEL
+            s2 = A2 * SUBPIXEL
+            tmin = cx0 - bx0
+            tmax = cx1 - bx0
+            e0r = E0 + bias0
+            e1r = E1 + bias1
+            e2r = E2 + bias2
+            small = tmax - tmin < 6
             if small:
-                tlo = 0
-                thi = nx - 1
-            else:
-                tlo = 0
-                thi = nx - 1
-                for edge in range(3):
-                    if edge == 0:
-                        e = e0r
-                        s = s0
-                    elif edge == 1:
-                        e = e1r
-                        s = s1
-                    else:
-                        e = e2r
-                        s = s2
-                    if s > 0:
-                        if e < 0:
-                            need = (-e + s - 1) // s
-                            if need > tlo:
-                                tlo = need
-                    elif s < 0:
-                        if e < 0:
-                            thi = -1
-                        else:
-                            lim = e // (-s)
-                            if lim < thi:
-                                thi = lim
-                    else:
-                        if e < 0:
-                            thi = -1
-                    if tlo > thi:
-                        break
-            if tlo <= thi:
-                zr = z_base + dj * z_dj
-                wr = w_base + dj * w_dj
-                for k in range(K):
-                    a_row[k] = a_base[k] + dj * a_dj[k]
-                drow = depth[j]
-                prow = prim[j]
-                if small:
-                    # a few columns: test every sample against the edges
-                    for ti in range(tlo, thi + 1):
-                        if ((e0r + ti * s0) | (e1r + ti * s1) | (e2r + ti * s2)) < 0:
-                            continue
-                        i = bx0 + ti
-                        frags += 1
-                        if do_count:
-                            cnt[j, i] += 1
-                        zf = np.float32(zr + ti * z_di)
-                        if depth_test and not (zf < drow[i]):
-                            continue
-                        drow[i] = zf
-                        prow[i] = pid
-                        if K > 0:
-                            wv = 1.0 / (wr + ti * w_di)
-                            for k in range(K):
-                                vbuf[k, j, i] = np.float32((a_row[k] + ti * a_di[k]) * wv)
+                # most triangles of a fine mesh are this small and many cover
+                # no sample at all: find that out before any plane setup
+                worst = np.int64(-1)
+                r0_ = e0r
+                r1_ = e1r
+                r2_ = e2r
+                for j in range(ry0, ry1 + 1):
+                    for ti in range(tmin, tmax + 1):
+                        # >= 0 exactly when the sample is covered
+                        worst = max(worst, (r0_ + ti * s0) | (r1_ + ti * s1) | (r2_ + ti * s2))
+                    r0_ += B0 * SUBPIXEL
+                    r1_ += B1 * SUBPIXEL
+                    r2_ += B2 * SUBPIXEL
+                if worst < 0:
+                    continue
+            inv_area = 1.0 / area
+            # plane equations relative to pixel (bx0, ry0)
+            z0 = sv[v0, 2]
+            z1 = sv[v1, 2]
+            z2 = sv[v2, 2]
+            fa0 = A0 * SUBPIXEL * inv_area
+            fa1 = A1 * SUBPIXEL * inv_area
+            fa2 = A2 * SUBPIXEL * inv_area
+            fb0 = B0 * SUBPIXEL * inv_area
+            fb1 = B1 * SUBPIXEL * inv_area
+            fb2 = B2 * SUBPIXEL * inv_area
+            l0 = E0 * inv_area
+            l1 = E1 * inv_area
+            l2 = E2 * inv_area
+            z_base = z0 * l0 + z1 * l1 + z2 * l2
+            z_di = z0 * fa0 + z1 * fa1 + z2 * fa2
+            z_dj = z0 * fb0 + z1 * fb1 + z2 * fb2
+            if K > 0:
+                iw0 = sv[v0, 3]
+                iw1 = sv[v1, 3]
+                iw2 = sv[v2, 3]
+                w_base = iw0 * l0 + iw1 * l1 + iw2 * l2
+                w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
+                w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2
+                if (pid & 1) == 1:
+                    var = var_b
                 else:
-                    # a span [i0, i1) known to be covered: branch-free passes
-                    # that the compiler can vectorise (depth and id, then each
-                    # varying), with the depth-test outcome kept in mrow
-                    i0 = bx0 + tlo
-                    i1 = bx0 + thi + 1
-                    frags += i1 - i0
-                    if do_count:
-                        crow = cnt[j]
-                        for i in range(i0, i1):
-                            crow[i] += 1
-                    zc = zr - bx0 * z_di
-                    if depth_test and K == 3:
-                        # the common case (Gouraud colours), fused into one loop
-                        wc = wr - bx0 * w_di
-                        _span3(i0, i1, pid, zc, z_di, wc, w_di,
-                               a_row[0] - bx0 * a_di[0], a_di[0], a_row[1] - bx0 * a_di[1], a_di[1],
-                               a_row[2] - bx0 * a_di[2], a_di[2],
-                               drow, prow, vbuf[0, j], vbuf[1, j], vbuf[2, j])
-                        continue_rows = True
-                    elif depth_test and K == 0:
-                        _span0(i0, i1, pid, zc, z_di, drow, prow)
-                        continue_rows = True
-                    else:
-                        continue_rows = False
-                    if not continue_rows:
-                        # any other varying count: depth and id first (the test's
-                        # outcome kept in mrow), then one pass per varying
-                        if depth_test:
-                            _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
+                    var = var_f
+                for k in range(K):
+                    q0 = var[v0, k] * iw0
+                    q1 = var[v1, k] * iw1
+                    q2 = var[v2, k] * iw2
+                    a_base[k] = q0 * l0 + q1 * l1 + q2 * l2
+                    a_di[k] = q0 * fa0 + q1 * fa1 + q2 * fa2
+                    a_dj[k] = q0 * fb0 + q1 * fb1 + q2 * fb2
+            else:
+                w_base = 0.0
+                w_di = 0.0
+                w_dj = 0.0
+                var = var_f
+            for j in range(ry0, ry1 + 1):
+                dj = j - ry0
+                # span of columns t in [tlo, thi] where all e + t*s >= 0
+                tlo = tmin
+                thi = tmax
+                if not small:
+                    for edge in range(3):
+                        if edge == 0:
+                            e = e0r
+                            s = s0
+                        elif edge == 1:
+                            e = e1r
+                            s = s1
                         else:
+                            e = e2r
+                            s = s2
+                        if s > 0:
+                            if e < 0:
+                                need = (-e + s - 1) // s
+                                if need > tlo:
+                                    tlo = need
+                        elif s < 0:
+                            if e < 0:
+                                thi = -1
+                            else:
+                                lim = e // (-s)
+                                if lim < thi:
+                                    thi = lim
+                        else:
+                            if e < 0:
+                                thi = -1
+                        if tlo > thi:
+                            break
+                if tlo <= thi:
+                    zr = z_base + dj * z_dj
+                    wr = w_base + dj * w_dj
+                    for k in range(K):
+                        a_row[k] = a_base[k] + dj * a_dj[k]
+                    drow = depth[j]
+                    prow = prim[j]
+                    if small:
+                        # a few columns: every sample tested against the edges,
+                        # branch-free (coverage and depth are unpredictable here)
+                        for ti in range(tlo, thi + 1):
+                            cov = ((e0r + ti * s0) | (e1r + ti * s1) | (e2r + ti * s2)) >= 0
+                            i = bx0 + ti
+                            frags += np.int64(cov)
+                            if do_count:
+                                cnt[j, i] += np.int32(cov)
+                            zf = np.float32(zr + ti * z_di)
+                            old = drow[i]
+                            po = prow[i]
+                            if depth_test:
+                                m = cov and zf < old
+                            else:
+                                m = cov
+                            drow[i] = zf if m else old
+                            prow[i] = pid if m else po
+                            if K > 0:
+                                wv = 1.0 / (wr + ti * w_di)
+                                for k in range(K):
+                                    ov = vbuf[k, j, i]
+                                    nv = np.float32((a_row[k] + ti * a_di[k]) * wv)
+                                    vbuf[k, j, i] = nv if m else ov
+                    else:
+                        # a span [i0, i1) known to be covered: branch-free passes
+                        # that the compiler can vectorise (depth and id, then each
+                        # varying), with the depth-test outcome kept in mrow
+                        i0 = bx0 + tlo
+                        i1 = bx0 + thi + 1
+                        frags += i1 - i0
+                        if do_count:
+                            crow = cnt[j]
                             for i in range(i0, i1):
-                                drow[i] = np.float32(zc + i * z_di)
-                                prow[i] = pid
-                                mrow[i] = 1.0
-                        if K > 0:
+                                crow[i] += 1
+                        zc = zr - bx0 * z_di
+                        if depth_test and K == 3:
+                            # the common case (Gouraud colours), fused into one loop
                             wc = wr - bx0 * w_di
-                            for i in range(i0, i1):
-                                wrow[i] = 1.0 / (wc + i * w_di)
-                            for k in range(K):
-                                _span_varying(i0, i1, a_row[k] - bx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, j])
-            e0r += B0 * SUBPIXEL
-            e1r += B1 * SUBPIXEL
-            e2r += B2 * SUBPIXEL
+                            _span3(i0, i1, pid, zc, z_di, wc, w_di,
+                                   a_row[0] - bx0 * a_di[0], a_di[0], a_row[1] - bx0 * a_di[1], a_di[1],
+                                   a_row[2] - bx0 * a_di[2], a_di[2],
+                                   drow, prow, vbuf[0, j], vbuf[1, j], vbuf[2, j])
+                            continue_rows = True
+                        elif depth_test and K == 0:
+                            _span0(i0, i1, pid, zc, z_di, drow, prow)
+                            continue_rows = True
+                        else:
+                            continue_rows = False
+                        if not continue_rows:
+                            # any other varying count: depth and id first (the test's
+                            # outcome kept in mrow), then one pass per varying
+                            if depth_test:
+                                _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
+                            else:
+                                for i in range(i0, i1):
+                                    drow[i] = np.float32(zc + i * z_di)
+                                    prow[i] = pid
+                                    mrow[i] = 1.0
+                            if K > 0:
+                                wc = wr - bx0 * w_di
+                                for i in range(i0, i1):
+                                    wrow[i] = 1.0 / (wc + i * w_di)
+                                for k in range(K):
+                                    _span_varying(i0, i1, a_row[k] - bx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, j])
+                e0r += B0 * SUBPIXEL
+                e1r += B1 * SUBPIXEL
+                e2r += B2 * SUBPIXEL
     return frags

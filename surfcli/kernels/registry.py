@@ -37,7 +37,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-RASTER_KERNELS = ("_transform", "_project", "_setup", "_clip", "_setup_sub", "_bin_count", "_bin_fill", "_raster_band")
+RASTER_KERNELS = ("_transform", "_project", "_setup", "_clip", "_setup_sub", "_bin", "_raster_tiles")
 RESOLVE_KERNELS = ("_resolve",)
 GEOMETRY_KERNELS = ("_vertex_normals", "_valid_faces", "_grid_faces", "_used_mask", "_bounds", "_view_extents")
 LIGHTING_KERNELS = ("_shade",)

@@ -176,11 +176,17 @@ class ExprCommand(click.Command):
 CAMERA_OPTIONS = ("size", "azimuth", "elevation", "fov", "ortho", "zoom")
 
 
-def render_options(fn):
+def render_options(default_output: str):
+    """The options every command shares; default_output describes -o's default."""
+    def decorate(fn):
+        return _render_options(fn, default_output)
+    return decorate
+
+
+def _render_options(fn, default_output):
     opts = [
         click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-                     help="Image file to write (.png .jpg .bmp .tif .webp).  [default: plot.png, "
-                          "param.png, or the mesh file's name with .png]"),
+                     help=f"Image file to write (.png .jpg .bmp .tif .webp).  [default: {default_output}]"),
         click.option("--size", type=SizeType(), default="800x600", show_default=True,
                      help="Image size in pixels."),
         click.option("--shade", type=click.Choice(["gouraud", "flat", "none"]), default="gouraud",
@@ -206,7 +212,7 @@ def render_options(fn):
                           "Directions point toward the light; space=camera (default) or world."),
         click.option("--color", type=ColorType(), default=None,
                      help="Outer side's colour: a name, #rrggbb or R,G,B in 0..1.  [default: the "
-                          "file's vertex colours, else #5c9bd6]"),
+                          "file's vertex colours, else #5c9cd6]"),
         click.option("--back-color", type=ColorType(), default=None,
                      help="Inner side's colour.  [default: the same as --color]"),
         click.option("--background", type=ColorType(), default="white", show_default=True,
@@ -353,7 +359,7 @@ ceil min max hypot sign."""
 @click.option("--y", "y_range", type=RangeType(), default="-5:5", show_default=True, help="y range.")
 @click.option("--grid", type=GridType(), default="150x150", show_default=True,
               help="Samples along x and y.")
-@render_options
+@render_options("plot.png")
 @click.pass_context
 def plot(ctx, expr, x_range, y_range, grid, **opts):
     """Render the graph of z = EXPR(x, y)."""
@@ -379,7 +385,7 @@ The outer side is the side of x_u x x_v; --back-color colours the other side."""
 @click.option("--v", "v_range", type=RangeType(), default="0:1", show_default=True, help="v range.")
 @click.option("--grid", type=GridType(), default="150x150", show_default=True,
               help="Samples along u and v.")
-@render_options
+@render_options("param.png")
 @click.pass_context
 def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
     """Render the parametric surface (u, v) -> (XEXPR, YEXPR, ZEXPR)."""
@@ -403,7 +409,7 @@ Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
               help="The file's up axis.")
-@render_options
+@render_options("the mesh file's name with .png, in the current folder")
 @click.pass_context
 def render(ctx, file, up, **opts):
     """Render a mesh FILE."""

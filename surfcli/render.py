@@ -28,7 +28,7 @@ from .mesh import Mesh, MeshError, drop_bad_faces
 from .workers import Workers, chunks
 
 SHADES = ("gouraud", "flat", "none")
-DEFAULT_COLOR = (0.36, 0.61, 0.84)
+DEFAULT_COLOR = (0x5c / 255, 0x9c / 255, 0xd6 / 255)     # #5c9cd6, a soft blue
 DEFAULT_BACKGROUND = (1.0, 1.0, 1.0)
 DEFAULT_SIZE = (800, 600)
 DEFAULT_AA = 3

@@ -135,7 +135,7 @@ def test_shade_values(runner, tmp_path):
     colours = {tuple(c) for c in pics["none"].reshape(-1, 3)}
     assert len(colours) == 2 and (255, 255, 255) in colours
     surface = np.array(next(c for c in colours if c != (255, 255, 255)))
-    assert np.abs(surface - [0x5c, 0x9b, 0xd6]).max() <= 1          # the documented default #5c9bd6
+    assert np.abs(surface - [0x5c, 0x9c, 0xd6]).max() <= 1          # the documented default #5c9cd6
     res = run(runner, "plot", EXPR, "--shade", "phong", ok=False)
     assert res.exit_code == 2
 

@@ -10,6 +10,18 @@ from . import kernel
 
 
 @kernel
+def _cross(vertices, a, b, c):
+    """The seed's (P2 - P1) x (P3 - P1) for corners a, b, c of vertices (n,3) f8."""
+    ux = vertices[b, 0] - vertices[a, 0]
+    uy = vertices[b, 1] - vertices[a, 1]
+    uz = vertices[b, 2] - vertices[a, 2]
+    wx = vertices[c, 0] - vertices[a, 0]
+    wy = vertices[c, 1] - vertices[a, 1]
+    wz = vertices[c, 2] - vertices[a, 2]
+    return uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+
+
+@kernel
 def _vertex_normals(vertices, faces, out):
     """out (n,3) f4 = normalised sum over adjacent faces of (P2-P1) x (P3-P1).
 
@@ -24,15 +36,7 @@ def _vertex_normals(vertices, faces, out):
         a = faces[f, 0]
         b = faces[f, 1]
         c = faces[f, 2]
-        ux = vertices[b, 0] - vertices[a, 0]
-        uy = vertices[b, 1] - vertices[a, 1]
-        uz = vertices[b, 2] - vertices[a, 2]
-        wx = vertices[c, 0] - vertices[a, 0]
-        wy = vertices[c, 1] - vertices[a, 1]
-        wz = vertices[c, 2] - vertices[a, 2]
-        nx = uy * wz - uz * wy
-        ny = uz * wx - ux * wz
-        nz = ux * wy - uy * wx
+        nx, ny, nz = _cross(vertices, a, b, c)
         if not (math.isfinite(nx) and math.isfinite(ny) and math.isfinite(nz)):
             continue
         for v in (a, b, c):
@@ -68,15 +72,7 @@ def _valid_faces(vertices, faces, keep):
         c = faces[f, 2]
         ok = a != b and b != c and a != c
         if ok:
-            ux = vertices[b, 0] - vertices[a, 0]
-            uy = vertices[b, 1] - vertices[a, 1]
-            uz = vertices[b, 2] - vertices[a, 2]
-            wx = vertices[c, 0] - vertices[a, 0]
-            wy = vertices[c, 1] - vertices[a, 1]
-            wz = vertices[c, 2] - vertices[a, 2]
-            nx = uy * wz - uz * wy
-            ny = uz * wx - ux * wz
-            nz = ux * wy - uy * wx
+            nx, ny, nz = _cross(vertices, a, b, c)
             n2 = nx * nx + ny * ny + nz * nz
             ok = math.isfinite(n2) and n2 > 0.0
             for v in (a, b, c):

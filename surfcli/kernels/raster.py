@@ -404,26 +404,12 @@ def _bin(state, sub_start, n_faces, tri, tile_w, tile_h, n_tx, counts, cursor, b
 # vectorises the loops, even where they are not inlined.
 
 @kernel
-def _span0(i0, i1, pid, zc, dz, drow, prow):
-    """Depth-test and write columns [i0, i1) of one row: depth and primitive id.
+def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2):
+    """Depth-test columns [i0, i1) of one row and write depth, primitive id and
+    three perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw).
 
     Branch-free, with every old value loaded unconditionally.
     """
-    d = drow[i0:i1]
-    p = prow[i0:i1]
-    z0 = zc + i0 * dz
-    for k in range(i1 - i0):
-        zf = np.float32(z0 + k * dz)
-        old = d[k]
-        po = p[k]
-        m = zf < old
-        d[k] = zf if m else old
-        p[k] = pid if m else po
-
-
-@kernel
-def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2):
-    """_span0 plus three perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw)."""
     d = drow[i0:i1]
     p = prow[i0:i1]
     s0 = r0[i0:i1]
@@ -455,7 +441,8 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
 
 @kernel
 def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow):
-    """_span0 that also records the depth test's outcome (1 or 0) in mrow[i0:i1] (f4)."""
+    """Depth-test columns [i0, i1) of one row, write depth and primitive id, and
+    record the test's outcome (1 or 0) in mrow[i0:i1] (f4) for the varyings."""
     d = drow[i0:i1]
     p = prow[i0:i1]
     mk = mrow[i0:i1]
@@ -707,7 +694,7 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f,
                                    drow, prow, vbuf[0, j], vbuf[1, j], vbuf[2, j])
                             continue_rows = True
                         elif depth_test and K == 0:
-                            _span0(i0, i1, pid, zc, z_di, drow, prow)
+                            _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
                             continue_rows = True
                         else:
                             continue_rows = False

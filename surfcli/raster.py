@@ -77,24 +77,66 @@ def _as_varyings(v, n, name):
     return v
 
 
-def transform(world: np.ndarray, matrix: np.ndarray, threads: int | None = None,
-              workers: Workers | None = None) -> np.ndarray:
-    """(n, 3) float64 points -> (n, 4) float64 = matrix @ [x, y, z, 1] (e.g. world -> clip)."""
+def _no_resolve() -> dict:
+    """Placeholder resolve arguments for a full-frame fill (never read)."""
+    z3 = np.zeros(3, dtype=np.float32)
+    return {"face_f": np.zeros((1, 3), dtype=np.float32), "face_b": np.zeros((1, 3), dtype=np.float32),
+            "const_f": z3, "const_b": z3, "mode": 0, "bg": z3, "aa": 1,
+            "out": np.zeros((1, 1, 3), dtype=np.uint8), "depth_out": np.zeros((1, 1), dtype=np.float32)}
+
+
+def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, varyings=None,
+                       varyings_back=None, cull: str = "none", mode: int = 0, face_front=None,
+                       face_back=None, const_front=(0, 0, 0), const_back=(0, 0, 0),
+                       background=(1, 1, 1), workers: Workers | None = None):
+    """Rasterize at aa x aa samples per pixel and resolve tile by tile, straight into an image.
+
+    The single-pass fast path of :func:`surfcli.render.render`: every tile's
+    samples live in a small per-thread buffer, so no full-size sample buffers
+    exist.  points (n, 3) float64 go through matrix (4, 4) to clip space.
+    mode, face_front/face_back (F, 3), const_front/const_back and background
+    are those of :func:`surfcli.kernels.resolve._resolve`.
+
+    Returns (color (height, width, 3) uint8, depth (height, width) float32
+    NDC depth of the sample at each pixel centre -- +inf where empty, and only
+    for odd aa (None for even aa) -- , stats).
+    """
     from .kernels import registry
     kr = registry.get()
-    world = np.ascontiguousarray(world, dtype=np.float64)
+    pos = np.ascontiguousarray(points, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
     matrix = np.ascontiguousarray(matrix, dtype=np.float64)
-    if world.ndim != 2 or world.shape[1] != 3 or matrix.shape != (4, 4):
-        raise ValueError("transform takes (n, 3) points and a (4, 4) matrix")
-    out = np.empty((len(world), 4), dtype=np.float64)
+    n = len(pos)
+    aa = int(aa)
+    W, H = int(width) * aa, int(height) * aa
+    if not (1 <= W <= MAX_SIDE and 1 <= H <= MAX_SIDE):
+        raise ValueError(f"sample grid {W}x{H} is outside 1..{MAX_SIDE} a side")
+    if len(faces) and (faces.min() < 0 or faces.max() >= n):
+        raise ValueError("face indices out of range")
+    var_f = _as_varyings(varyings, n, "varyings")
+    var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
+    bg = np.asarray(background, dtype=np.float32)
+    color = np.empty((int(height), int(width), 3), dtype=np.uint8)
+    color[:] = np.clip(np.floor(bg * 255.0 + 0.5), 0, 255).astype(np.uint8)
+    depth = np.full((int(height), int(width)), np.inf, dtype=np.float32)
+    rs = {"face_f": np.ascontiguousarray(face_front if face_front is not None else np.zeros((1, 3)), dtype=np.float32),
+          "face_b": np.ascontiguousarray(face_back if face_back is not None else np.zeros((1, 3)), dtype=np.float32),
+          "const_f": np.asarray(const_front, dtype=np.float32), "const_b": np.asarray(const_back, dtype=np.float32),
+          "mode": int(mode), "bg": bg, "aa": aa, "out": color, "depth_out": depth}
+    tile_w = aa * -(-TILE_W // aa)
+    tile_h = aa * -(-TILE_H // aa)
+    dummy = RasterResult(depth=np.zeros((1, 1), dtype=np.float32), prim=np.zeros((1, 1), dtype=np.int32),
+                         planes=np.zeros((var_f.shape[1], 1, 1), dtype=np.float32), count=None,
+                         stats={})
     own = workers is None
-    workers = workers or Workers(threads)
+    workers = workers or Workers(None)
     try:
-        workers.map(lambda lo, hi: kr._transform(world, matrix, out, lo, hi), chunks(len(world), workers.threads))
+        stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], True, False, dummy,
+                     workers, tile_w, tile_h, rs)
     finally:
         if own:
             workers.close()
-    return out
+    return color, (depth if aa % 2 == 1 else None), stats
 
 
 def _deal(per_tile: np.ndarray, threads: int) -> list[np.ndarray]:
@@ -120,13 +162,14 @@ def _deal(per_tile: np.ndarray, threads: int) -> list[np.ndarray]:
 def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back=None,
               cull: str = "none", depth_test: bool = True, count: bool = False,
               threads: int | None = None, target: RasterResult | None = None,
-              workers: Workers | None = None) -> RasterResult:
-    """Rasterize triangles given in clip space.
+              workers: Workers | None = None, matrix=None) -> RasterResult:
+    """Rasterize triangles given in clip space (or mapped to it by `matrix`).
 
     Parameters
     ----------
     clip : (n, 4) float64
-        Clip-space vertex positions.
+        Clip-space vertex positions; or (n, 3) float64 points when `matrix`
+        is given.
     faces : (m, 3) int32
         Vertex indices; counter-clockwise in NDC is front-facing.
     width, height : int
@@ -145,6 +188,10 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
         Thread count (default: every usable core).
     target : RasterResult, optional
         Existing buffers to draw into (multi-pass rendering).
+    matrix : (4, 4) float64, optional
+        Maps [x, y, z, 1] of (n, 3) points to clip space (e.g. projection @
+        view for world-space vertices), applied inside the kernels, so no
+        clip-space copy of the vertices is made.
 
     Returns
     -------
@@ -156,8 +203,14 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
 
     clip = np.ascontiguousarray(clip, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int32)
-    if clip.ndim != 2 or clip.shape[1] != 4:
-        raise ValueError(f"clip must have shape (n, 4), got {clip.shape}")
+    if matrix is None:
+        if clip.ndim != 2 or clip.shape[1] != 4:
+            raise ValueError(f"clip must have shape (n, 4), got {clip.shape}")
+        matrix = np.eye(4)
+    else:
+        matrix = np.ascontiguousarray(matrix, dtype=np.float64)
+        if clip.ndim != 2 or clip.shape[1] != 3 or matrix.shape != (4, 4):
+            raise ValueError("with a matrix, rasterize takes (n, 3) points and a (4, 4) matrix")
     if faces.ndim != 2 or faces.shape[1] != 3:
         raise ValueError(f"faces must have shape (m, 3), got {faces.shape}")
     width = int(width)
@@ -186,7 +239,7 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     own = workers is None
     workers = workers or Workers(threads)
     try:
-        stats = _run(kr, clip, faces, width, height, var_f, var_b, CULL_MODES[cull],
+        stats = _run(kr, clip, matrix, faces, width, height, var_f, var_b, CULL_MODES[cull],
                      depth_test, count, target, workers)
     finally:
         if own:
@@ -196,8 +249,9 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     return target
 
 
-def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, workers):
-    n = len(clip)
+def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target, workers,
+         tile_w=None, tile_h=None, resolve=None):
+    n = len(pos)
     m = len(faces)
     T = workers.threads
     gx = max(1.0, float(1 << 19) / W)
@@ -206,7 +260,7 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     # 1. vertices -> snapped screen positions and outcodes
     sv = np.empty((n, 4), dtype=np.float64)
     code = np.empty(n, dtype=np.uint8)
-    workers.map(lambda lo, hi: kr._project(clip, W, H, gx, gy, sv, code, lo, hi), chunks(n, T))
+    workers.map(lambda lo, hi: kr._project(pos, M, W, H, gx, gy, sv, code, lo, hi), chunks(n, T))
 
     # 2. face setup: reject, accept, or mark for clipping
     tri = np.empty((m, 8), dtype=np.int32)
@@ -229,12 +283,12 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
         sub_faces = np.empty((8 * nclip, 3), dtype=np.int32)
         sub_id = np.empty(8 * nclip, dtype=np.int32)
         sub_start = np.empty(m + 1, dtype=np.int64)
-        nv, n_sub = kr._clip(faces, state, clip, var_f, var_b, gx, gy, n, out_clip, out_f, out_b,
+        nv, n_sub = kr._clip(faces, state, pos, M, var_f, var_b, gx, gy, n, out_clip, out_f, out_b,
                              sub_faces, sub_id, sub_start)
         if n_sub:
             svn = np.empty((nv, 4), dtype=np.float64)
             coden = np.empty(nv, dtype=np.uint8)
-            kr._project(np.ascontiguousarray(out_clip[:nv]), W, H, gx, gy, svn, coden, 0, nv)
+            kr._project(np.ascontiguousarray(out_clip[:nv]), np.eye(4), W, H, gx, gy, svn, coden, 0, nv)
             sv = np.concatenate([sv, svn])
             same_back = var_b is var_f
             var_f = np.concatenate([var_f, out_f[:nv]])
@@ -246,13 +300,15 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
             culled += c2
 
     # 4. bin by screen tile, keeping submission order inside each tile
-    n_tx = -(-W // TILE_W)
-    n_ty = -(-H // TILE_H)
+    tile_w = tile_w or TILE_W
+    tile_h = tile_h or TILE_H
+    n_tx = -(-W // tile_w)
+    n_ty = -(-H // tile_h)
     n_tiles = n_tx * n_ty
     counts = np.zeros((len(face_chunks), n_tiles), dtype=np.int64)
     none = np.zeros(1, dtype=np.int64)
     no_bins = np.zeros(1, dtype=np.int32)
-    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, TILE_W, TILE_H, n_tx, counts[c], none,
+    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, tile_w, tile_h, n_tx, counts[c], none,
                                           no_bins, False, lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
     per_tile = counts.sum(axis=0)
@@ -260,7 +316,7 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     np.cumsum(per_tile, out=tile_start[1:])
     cursor = np.ascontiguousarray(tile_start[None, :-1] + np.cumsum(counts, axis=0) - counts)
     bins = np.empty(int(tile_start[-1]), dtype=np.int32)
-    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, TILE_W, TILE_H, n_tx, none, cursor[c],
+    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, tile_w, tile_h, n_tx, none, cursor[c],
                                           bins, True, lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
 
@@ -268,14 +324,27 @@ def _run(kr, clip, faces, W, H, var_f, var_b, cull, depth_test, count, target, w
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
     lists = _deal(per_tile, T)
+    if resolve is None:
+        rs = _no_resolve()
+        local = False
+    else:
+        rs = resolve
+        local = True
 
     def fill(tiles):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)
         mrow = np.empty(W, dtype=np.float32)
         wrow = np.empty(W, dtype=np.float64)
-        return kr._raster_tiles(tiles, TILE_W, TILE_H, n_tx, tile_start, bins, tri, sv, var_f, var_b,
-                                target.depth, target.prim, target.planes, cnt,
-                                bool(depth_test), bool(count), scratch, mrow, wrow)
+        if local:
+            depth = np.empty((tile_h, tile_w), dtype=np.float32)
+            prim = np.empty((tile_h, tile_w), dtype=np.int32)
+            planes = np.empty((K, tile_h, tile_w), dtype=np.float32)
+        else:
+            depth, prim, planes = target.depth, target.prim, target.planes
+        return kr._raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b,
+                                depth, prim, planes, cnt, bool(depth_test), bool(count), scratch, mrow, wrow,
+                                local, rs["face_f"], rs["face_b"], rs["const_f"], rs["const_b"], rs["mode"],
+                                rs["bg"], rs["aa"], rs["out"], rs["depth_out"])
 
     frags = workers.map(fill, [(t,) for t in lists if len(t)])
     return {"triangles": m, "culled": culled, "clipped": nclip, "drawn": drawn,

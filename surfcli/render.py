@@ -5,9 +5,10 @@
 1. frames a camera (unless one is given) and resolves the lights;
 2. shades (``shade`` timing): per-vertex lit colours for Gouraud, per-face
    colours for flat, the true colours for ``none``;
-3. rasterizes (``raster`` timing: transform to clip space, clipping, setup and
-   filling of the z-buffer) at aa x aa samples per pixel;
-4. resolves the samples into an 8-bit image (``resolve`` timing).
+3. rasterizes (``raster`` timing: transform to clip space, clipping, setup,
+   filling of the z-buffer at aa x aa samples per pixel, and resolving each
+   screen tile's samples into the 8-bit image as soon as it is drawn, so no
+   full-size sample buffers are needed).
 
 The eye-space depth map is computed on first access of :attr:`Frame.depth`,
 from the sample at each pixel centre (for an even ``aa`` that needs one more
@@ -25,7 +26,7 @@ import numpy as np
 
 from .camera import DEFAULT_AZIMUTH, DEFAULT_ELEVATION, DEFAULT_FOV, Camera, frame
 from .mesh import Mesh, MeshError, drop_bad_faces
-from .workers import Workers, chunks
+from .workers import Workers
 
 SHADES = ("gouraud", "flat", "none")
 DEFAULT_COLOR = (0x5c / 255, 0x9c / 255, 0xd6 / 255)     # #5c9cd6, a soft blue
@@ -221,7 +222,7 @@ def validate_settings(settings: RenderSettings) -> None:
 def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     """Render a mesh into a :class:`Frame` (see the module docstring)."""
     from . import raster
-    from .kernels import registry, warm
+    from .kernels import warm
     from .kernels.resolve import MODE_CONSTANT, MODE_FACE, MODE_VARYINGS
 
     settings = settings or RenderSettings()
@@ -269,34 +270,23 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         timings["shade"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        clip = raster.transform(mesh.vertices, camera.view_projection(), workers=workers)
-        target = raster.rasterize(clip, mesh.faces, width * aa, height * aa, var_f,
-                                  None if var_b is var_f else var_b, cull=settings.cull,
-                                  workers=workers)
-        timings["raster"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        color = np.empty((height, width, 3), dtype=np.uint8)
-        bg = np.asarray(settings.background, dtype=np.float32)
+        mvp = camera.view_projection()
         cf = np.asarray(front if front.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
         cb = np.asarray(back if back.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
-        resolve = registry.get()._resolve
-        workers.map(lambda lo, hi: resolve(target.prim, target.planes, face_f, face_b, cf, cb,
-                                            mode, bg, aa, color, lo, hi),
-                    chunks(height, 4 * workers.threads))
-        timings["resolve"] = time.perf_counter() - t
-
-    samples = target.depth
+        color, centre_depth, rstats = raster.rasterize_resolved(
+            mesh.vertices, mesh.faces, width, height, aa, mvp, var_f, None if var_b is var_f else var_b,
+            cull=settings.cull, mode=mode, face_front=face_f, face_back=face_b, const_front=cf,
+            const_back=cb, background=settings.background, workers=workers)
+        timings["raster"] = time.perf_counter() - t
 
     def depth_ndc():
-        if aa % 2 == 1:
-            c = aa // 2
-            return np.ascontiguousarray(samples[c::aa, c::aa])
-        one = raster.rasterize(clip, mesh.faces, width, height, cull=settings.cull,
-                               threads=settings.threads)
+        if centre_depth is not None:
+            return centre_depth
+        one = raster.rasterize(mesh.vertices, mesh.faces, width, height, cull=settings.cull,
+                               threads=settings.threads, matrix=mvp)
         return one.depth
 
-    stats = dict(target.stats)
+    stats = dict(rstats)
     stats["vertices"] = mesh.n_vertices
     return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
                  timings=timings, stats=stats, _depth_ndc=depth_ndc)

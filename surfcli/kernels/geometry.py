@@ -30,7 +30,7 @@ def _vertex_normals(vertices, faces, out):
     or only degenerate faces) get a zero normal.
     """
     n = vertices.shape[0]
-    acc = out.astype(vertices.dtype)
+    acc = out             # sums in float32: they are only normalised
     acc[:] = 0.0
     for f in range(faces.shape[0]):
         a = faces[f, 0]

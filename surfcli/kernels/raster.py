@@ -2,22 +2,27 @@
 
 The pipeline (driven by :mod:`surfcli.raster`) is:
 
-1. :func:`_project` — clip-space vertices (n, 4) float64 to snapped screen
-   positions: fixed-point ``X``, ``Y`` (int64, 8 fractional bits, y down),
-   ``Z`` = z_clip / w_clip (NDC depth, linear in screen space) and
-   ``IW`` = 1 / w_clip, plus an outcode per vertex against the six clip planes
-   (near, far and a wide guard band in x and y).
+1. :func:`_project` — vertices (through a 4x4 matrix to clip space) to snapped
+   screen positions ``sv`` = [X, Y, Z, IW]: fixed-point X, Y (8 fractional
+   bits, y down), Z = z_clip / w_clip (NDC depth, linear in screen space) and
+   IW = 1 / w_clip, plus an outcode per vertex against the clip planes (near,
+   far, w > 0 and a wide guard band in x and y).
 2. :func:`_setup` — per face: trivial reject, trivial accept, or "needs
-   clipping"; for accepted faces the facing, culling, orientation and the
-   bounding box of the pixel centres it may cover.
+   clipping"; accepted faces get a setup record in ``tri``: corners oriented
+   for the fill, primitive id (2 * face + back) and the pixel box of the
+   centres they may cover.
 3. :func:`_clip` — the rare faces that cross a plane are clipped in homogeneous
    clip space (Sutherland-Hodgman), carrying their varyings, and fanned into
-   new triangles that keep the original face index.
+   sub-triangles that keep the original face index.
 4. :func:`_bin` — triangles are listed per screen tile, in submission order.
 5. :func:`_raster_tiles` — each tile is filled independently (so threads never
-   write the same pixel, and a tile's buffers stay in cache), with a z-buffer (smaller NDC z wins, cleared to
-   +inf), the top-left fill rule on the snapped integer coordinates, and
-   perspective-correct interpolation of any number of varyings.
+   write the same pixel, and a tile's buffers stay in cache), with a z-buffer
+   (smaller NDC z wins, cleared to +inf), the top-left fill rule on the
+   snapped integer coordinates, and perspective-correct interpolation of any
+   number of varyings.
+
+A triangle is referred to by an index t into ``tri``: t < m is face t, t >= m
+is sub-triangle t - m of a clipped face.
 
 Coverage rule, in y-down fixed-point screen coordinates: a triangle is oriented
 so that area = (X1-X0)(Y2-Y0) - (Y1-Y0)(X2-X0) > 0, i.e. clockwise on the
@@ -35,6 +40,7 @@ import math
 import numpy as np
 
 from . import kernel
+from .resolve import _resolve
 
 SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS          # 256 fixed-point units per pixel
@@ -67,19 +73,8 @@ MAX_POLY = 12                           # a triangle clipped by 7 planes has <= 
 
 
 @kernel
-def _transform(world, m, clip, lo, hi):
-    """world (n,3) f8 -> clip (n,4) f8 = m @ [x, y, z, 1] for rows lo:hi."""
-    for v in range(lo, hi):
-        x = world[v, 0]
-        y = world[v, 1]
-        z = world[v, 2]
-        for r in range(4):
-            clip[v, r] = m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
-
-
-@kernel
-def _project(clip, width, height, gx, gy, sv, code, lo, hi):
-    """clip (n,4) f8 -> sv (n,4) f8 = [X, Y, Z, IW]; code (n,) u1 outcodes.
+def _project(pos, m, width, height, gx, gy, sv, code, lo, hi):
+    """pos (n,3 or 4) f8 through m (4,4) to clip space -> sv (n,4) f8 = [X, Y, Z, IW]; code (n,) u1.
 
     X, Y are the fixed-point screen position (whole numbers held in float64,
     exact below 2**53), Z = z_clip / w_clip and IW = 1 / w_clip.
@@ -87,11 +82,16 @@ def _project(clip, width, height, gx, gy, sv, code, lo, hi):
     """
     sx = 0.5 * width
     sy = 0.5 * height
+    ncol = pos.shape[1]
     for v in range(lo, hi):
-        x = clip[v, 0]
-        y = clip[v, 1]
-        z = clip[v, 2]
-        w = clip[v, 3]
+        px_ = pos[v, 0]
+        py_ = pos[v, 1]
+        pz_ = pos[v, 2]
+        pw_ = pos[v, 3] if ncol == 4 else 1.0
+        x = m[0, 0] * px_ + m[0, 1] * py_ + m[0, 2] * pz_ + m[0, 3] * pw_
+        y = m[1, 0] * px_ + m[1, 1] * py_ + m[1, 2] * pz_ + m[1, 3] * pw_
+        z = m[2, 0] * px_ + m[2, 1] * py_ + m[2, 2] * pz_ + m[2, 3] * pw_
+        w = m[3, 0] * px_ + m[3, 1] * py_ + m[3, 2] * pz_ + m[3, 3] * pw_
         sv[v, 0] = 0.0
         sv[v, 1] = 0.0
         sv[v, 2] = 0.0
@@ -229,30 +229,33 @@ def _setup(faces, code, sv, width, height, cull, tri, state, lo, hi):
 
 
 @kernel
-def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
+def _clip(faces, state, pos, m, var_f, var_b, gx, gy, n_base,
           out_clip, out_var_f, out_var_b, sub_faces, sub_face_id, sub_start):
-    """Clip every TRI_CLIP face against the six planes and fan the result.
+    """Clip every TRI_CLIP face against the clip planes and fan the result.
 
-    New vertices are numbered from n_base.  sub_start (m+1,) i8 receives, for
-    each face, the first index of its sub-triangles in sub_faces (CSR).
-    Returns (n_new_vertices, n_sub_triangles).
+    The corners' clip coordinates are m @ pos (as in _project).  New vertices
+    (clip coordinates in out_clip) are numbered from n_base.  sub_start (m+1,)
+    i8 receives, for each face, the first index of its sub-triangles in
+    sub_faces (CSR).  Returns (n_new_vertices, n_sub_triangles).
     """
-    m = faces.shape[0]
+    nf = faces.shape[0]
     K = var_f.shape[1]
     D = 4 + 2 * K
+    ncol = pos.shape[1]
     poly = np.empty((MAX_POLY, D))
     tmp = np.empty((MAX_POLY, D))
     dist = np.empty(MAX_POLY)
     nv = 0
     ns = 0
-    for f in range(m):
+    for f in range(nf):
         sub_start[f] = ns
         if state[f] != TRI_CLIP:
             continue
         for k in range(3):
             v = faces[f, k]
+            pw = pos[v, 3] if ncol == 4 else 1.0
             for d in range(4):
-                poly[k, d] = clip[v, d]
+                poly[k, d] = m[d, 0] * pos[v, 0] + m[d, 1] * pos[v, 1] + m[d, 2] * pos[v, 2] + m[d, 3] * pw
             for d in range(K):
                 poly[k, 4 + d] = var_f[v, d]
                 poly[k, 4 + K + d] = var_b[v, d]
@@ -344,7 +347,7 @@ def _clip(faces, state, clip, var_f, var_b, gx, gy, n_base,
             sub_faces[ns, 2] = base + k + 1
             sub_face_id[ns] = f
             ns += 1
-    sub_start[m] = ns
+    sub_start[nf] = ns
     return nv, ns
 
 
@@ -471,23 +474,33 @@ def _span_varying(i0, i1, c, dc, wrow, mrow, vrow):
 
 
 @kernel
-def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f, var_b,
-                  depth, prim, vbuf, cnt, depth_test, do_count, scratch, mrow, wrow):
+def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b,
+                  depth, prim, vbuf, cnt, depth_test, do_count, scratch, mrow, wrow,
+                  local, face_f, face_b, const_f, const_b, mode, bg, aa, out, depth_out):
     """Fill every screen tile listed in tiles (k,) i4 with its triangles.
 
-    Tile id = ty * n_tx + tx covers columns [tx tile_w, (tx+1) tile_w) and rows
-    [ty tile_h, (ty+1) tile_h); its triangles are bins[tile_start[id]:
-    tile_start[id+1]], in submission order.  A tile's buffers stay in cache
-    while all its triangles are drawn, and no two tiles share a pixel, so
-    tiles may be filled concurrently.
+    Tile id = ty * n_tx + tx covers sample columns [tx tile_w, (tx+1) tile_w)
+    and rows [ty tile_h, (ty+1) tile_h) of the W x H sample grid; its
+    triangles are bins[tile_start[id]:tile_start[id+1]], in submission order.
+    No two tiles share a sample, so tiles may be filled concurrently.
 
-    depth (H,W) f4, prim (H,W) i4, vbuf (K,H,W) f4 (one plane per varying),
-    cnt (H,W) i4 (used when do_count).  Scratch: scratch (4, K) f8, mrow (W,)
-    f4, wrow (W,) f8.  Returns the number of fragments generated.
+    local=False: depth (H,W) f4, prim (H,W) i4, vbuf (K,H,W) f4 (one plane
+    per varying) and cnt (H,W) i4 (when do_count) are the whole frame.
+
+    local=True: they are one tile's worth (tile_h, tile_w), cleared before each
+    tile and, once its triangles are drawn, resolved at once into out
+    (H/aa, W/aa, 3) u1 with :func:`surfcli.kernels.resolve._resolve` (mode,
+    face_f, face_b, const_f, const_b, bg as there), the depth of the sample at
+    each pixel centre going to depth_out (H/aa, W/aa) f4 when aa is odd.  The
+    sample buffers then stay in cache and a frame needs no full-size ones;
+    tile_w and tile_h must be multiples of aa.
+
+    Scratch: scratch (4, K) f8, mrow (tile width) f4, wrow (tile width) f8.
+    Returns the number of fragments generated.
     """
-    H = depth.shape[0]
-    W = depth.shape[1]
     K = vbuf.shape[0]
+    ox = 0
+    oy = 0
     frags = 0
     a_base = scratch[0]
     a_di = scratch[1]
@@ -501,6 +514,16 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f,
         col1 = min(W, col0 + tile_w)
         lo = tile_start[tile]
         hi = tile_start[tile + 1]
+        if local:
+            ox = col0
+            oy = row0
+            for jl in range(row1 - row0):
+                for il in range(col1 - col0):
+                    depth[jl, il] = np.inf
+                    prim[jl, il] = -1
+                for k in range(K):
+                    for il in range(col1 - col0):
+                        vbuf[k, jl, il] = 0.0
         for q in range(lo, hi):
             t = bins[q]
             bx0 = tri[t, 4]
@@ -609,6 +632,7 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f,
                 w_di = 0.0
                 w_dj = 0.0
                 var = var_f
+            lbx0 = bx0 - ox
             for j in range(ry0, ry1 + 1):
                 dj = j - ry0
                 # span of columns t in [tlo, thi] where all e + t*s >= 0
@@ -647,17 +671,18 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f,
                     wr = w_base + dj * w_dj
                     for k in range(K):
                         a_row[k] = a_base[k] + dj * a_dj[k]
-                    drow = depth[j]
-                    prow = prim[j]
+                    jl = j - oy
+                    drow = depth[jl]
+                    prow = prim[jl]
                     if small:
                         # a few columns: every sample tested against the edges,
                         # branch-free (coverage and depth are unpredictable here)
                         for ti in range(tlo, thi + 1):
                             cov = ((e0r + ti * s0) | (e1r + ti * s1) | (e2r + ti * s2)) >= 0
-                            i = bx0 + ti
+                            i = lbx0 + ti
                             frags += np.int64(cov)
                             if do_count:
-                                cnt[j, i] += np.int32(cov)
+                                cnt[jl, i] += np.int32(cov)
                             zf = np.float32(zr + ti * z_di)
                             old = drow[i]
                             po = prow[i]
@@ -670,28 +695,28 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f,
                             if K > 0:
                                 wv = 1.0 / (wr + ti * w_di)
                                 for k in range(K):
-                                    ov = vbuf[k, j, i]
+                                    ov = vbuf[k, jl, i]
                                     nv = np.float32((a_row[k] + ti * a_di[k]) * wv)
-                                    vbuf[k, j, i] = nv if m else ov
+                                    vbuf[k, jl, i] = nv if m else ov
                     else:
                         # a span [i0, i1) known to be covered: branch-free passes
                         # that the compiler can vectorise (depth and id, then each
                         # varying), with the depth-test outcome kept in mrow
-                        i0 = bx0 + tlo
-                        i1 = bx0 + thi + 1
+                        i0 = lbx0 + tlo
+                        i1 = lbx0 + thi + 1
                         frags += i1 - i0
                         if do_count:
-                            crow = cnt[j]
+                            crow = cnt[jl]
                             for i in range(i0, i1):
                                 crow[i] += 1
-                        zc = zr - bx0 * z_di
+                        zc = zr - lbx0 * z_di
                         if depth_test and K == 3:
                             # the common case (Gouraud colours), fused into one loop
-                            wc = wr - bx0 * w_di
+                            wc = wr - lbx0 * w_di
                             _span3(i0, i1, pid, zc, z_di, wc, w_di,
-                                   a_row[0] - bx0 * a_di[0], a_di[0], a_row[1] - bx0 * a_di[1], a_di[1],
-                                   a_row[2] - bx0 * a_di[2], a_di[2],
-                                   drow, prow, vbuf[0, j], vbuf[1, j], vbuf[2, j])
+                                   a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                                   a_row[2] - lbx0 * a_di[2], a_di[2],
+                                   drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl])
                             continue_rows = True
                         elif depth_test and K == 0:
                             _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
@@ -709,12 +734,22 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, tile_start, bins, tri, sv, var_f,
                                     prow[i] = pid
                                     mrow[i] = 1.0
                             if K > 0:
-                                wc = wr - bx0 * w_di
+                                wc = wr - lbx0 * w_di
                                 for i in range(i0, i1):
                                     wrow[i] = 1.0 / (wc + i * w_di)
                                 for k in range(K):
-                                    _span_varying(i0, i1, a_row[k] - bx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, j])
+                                    _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, jl])
                 e0r += B0 * SUBPIXEL
                 e1r += B1 * SUBPIXEL
                 e2r += B2 * SUBPIXEL
+        if local:
+            ny = (row1 - row0) // aa
+            nx = (col1 - col0) // aa
+            _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out,
+                     row0 // aa, col0 // aa, ny, nx, 0, 0)
+            if aa % 2 == 1:
+                c = aa // 2
+                for jo in range(ny):
+                    for io in range(nx):
+                        depth_out[row0 // aa + jo, col0 // aa + io] = depth[jo * aa + c, io * aa + c]
     return frags

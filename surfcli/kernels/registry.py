@@ -1,7 +1,7 @@
 """Which implementation of the kernels this process uses.
 
 :func:`get` returns a namespace whose attributes are the kernels by name
-(``_project``, ``_setup``, ``_raster_band``, ``_resolve``...).  The wrappers
+(``_project``, ``_setup``, ``_raster_tiles``, ``_resolve``...).  The wrappers
 call kernels only through it, so the source of each kernel is written once
 (in :mod:`surfcli.kernels.raster`, :mod:`surfcli.kernels.resolve`, ...) while
 the machine code comes from one of two places, named by the namespace's
@@ -24,8 +24,8 @@ An AOT function has exactly one signature (the table ``aot.EXPORTS``) and
 pycc's argument unboxing checks nothing but the item size of arrays, and
 crashes when even that differs; a dtype, dimension or layout the table does
 not expect would read or write the wrong memory.  So every AOT kernel is
-called through a guard that checks each argument against the table (a few
-microseconds a call, a few dozen calls a render) and raises TypeError on a
+called through a guard that checks each argument against the table (about
+1 microsecond a call, a few dozen calls a render) and raises TypeError on a
 mismatch, where the JIT would quietly have compiled another specialisation.
 """
 
@@ -37,7 +37,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-RASTER_KERNELS = ("_transform", "_project", "_setup", "_clip", "_setup_sub", "_bin", "_raster_tiles")
+RASTER_KERNELS = ("_project", "_setup", "_clip", "_setup_sub", "_bin", "_raster_tiles")
 RESOLVE_KERNELS = ("_resolve",)
 GEOMETRY_KERNELS = ("_vertex_normals", "_valid_faces", "_grid_faces", "_used_mask", "_bounds", "_view_extents")
 LIGHTING_KERNELS = ("_shade",)

@@ -17,21 +17,24 @@ MODE_CONSTANT = 2      # colour = one colour per side (unlit)
 
 
 @kernel
-def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, row_lo, row_hi):
-    """Write out[row_lo:row_hi] (H, W, 3) uint8 from samples (H*aa, W*aa).
+def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, oy, ox, ny, nx, sy0, sx0):
+    """Write out[oy:oy+ny, ox:ox+nx] ((H, W, 3) uint8), averaging aa x aa samples.
 
-    prim (Hs, Ws) i4; vbuf (K, Hs, Ws) f4 varying planes (K >= 3 for
-    MODE_VARYINGS); face_f, face_b (F, 3) f4; const_f, const_b, bg (3,) f4.
+    Output pixel (oy + j, ox + i) is the mean of samples (sy0 + j aa + dj,
+    sx0 + i aa + di), 0 <= dj, di < aa, of prim (Hs, Ws) i4 and vbuf
+    (K, Hs, Ws) f4 varying planes (K >= 3 for MODE_VARYINGS); face_f, face_b
+    (F, 3) f4; const_f, const_b, bg (3,) f4.
     """
-    W = out.shape[1]
     inv = 1.0 / (aa * aa)
-    for j in range(row_lo, row_hi):
-        for i in range(W):
+    for jo in range(ny):
+        j = oy + jo
+        for io in range(nx):
+            i = ox + io
             r = 0.0
             g = 0.0
             b = 0.0
-            for sj in range(j * aa, j * aa + aa):
-                for si in range(i * aa, i * aa + aa):
+            for sj in range(sy0 + jo * aa, sy0 + jo * aa + aa):
+                for si in range(sx0 + io * aa, sx0 + io * aa + aa):
                     p = prim[sj, si]
                     if p < 0:
                         r += bg[0]

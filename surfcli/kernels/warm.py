@@ -53,14 +53,14 @@ def ensure_compiled() -> tuple[bool, float | None]:
     clip = np.array([[-0.5, -0.5, 0.0, 1.0], [0.5, -0.5, 0.0, 1.0], [0.0, 0.5, -3.0, 1.0]])
     faces = np.array([[0, 1, 2]], dtype=np.int32)
     var = np.ones((3, 3), dtype=np.float32)
-    from ..raster import transform
-    clip = transform(clip[:, :3], np.eye(4), threads=1)
-    clip[2, 2] = -3.0
-    res = rasterize(clip, faces, 4, 4, var, var * 0.5, count=True, threads=1)
+    res = rasterize(clip[:, :3].copy(), faces, 4, 4, var, var * 0.5, count=True, threads=1,
+                    matrix=np.eye(4))
     out = np.empty((2, 2, 3), dtype=np.uint8)
     face = np.zeros((1, 3), dtype=np.float32)
     const = np.zeros(3, dtype=np.float32)
-    kv._resolve(res.prim, res.planes, face, face, const, const, kv.MODE_VARYINGS, const, 2, out, 0, 2)
+    kv._resolve(res.prim, res.planes, face, face, const, const, kv.MODE_VARYINGS, const, 2, out, 0, 0, 2, 2, 0, 0)
+    from ..raster import rasterize_resolved
+    rasterize_resolved(clip[:, :3].copy(), faces, 2, 2, 3, np.eye(4), var, var * 0.5, mode=kv.MODE_VARYINGS)
     kg._vertex_normals(clip[:, :3].copy(), faces, np.empty((3, 3), dtype=np.float32))
     kg._valid_faces(clip[:, :3].copy(), faces, np.empty(1, dtype=np.uint8))
     kg._grid_faces(2, 2, False, np.empty((2, 3), dtype=np.int32))

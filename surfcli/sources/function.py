@@ -64,9 +64,14 @@ def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT
     nx, ny = grid
     xs = _axis(x, nx)
     ys = _axis(y, ny)
-    X, Y = np.meshgrid(xs, ys)
-    Z = f(x=X, y=Y)
-    vertices = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
+    # evaluated on a broadcast grid: terms in x alone (or y alone) cost one
+    # row (column), and no full coordinate grids are made
+    Z = f(x=xs[None, :], y=ys[:, None])
+    vertices = np.empty((nx * ny, 3))
+    grid3 = vertices.reshape(ny, nx, 3)
+    grid3[:, :, 0] = xs[None, :]
+    grid3[:, :, 1] = ys[:, None]
+    grid3[:, :, 2] = Z
     return _finish(vertices, ny, nx, f"z = {f.text}", _reversed(x) != _reversed(y))
 
 
@@ -81,8 +86,10 @@ def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
     nu, nv = grid
     us = _axis(u, nu)
     vs = _axis(v, nv)
-    U, V = np.meshgrid(us, vs)
-    vertices = np.stack([fn(u=U, v=V).ravel() for fn in fns], axis=1)
+    vertices = np.empty((nu * nv, 3))
+    grid3 = vertices.reshape(nv, nu, 3)
+    for axis, fn in enumerate(fns):
+        grid3[:, :, axis] = fn(u=us[None, :], v=vs[:, None])
     bad = ~np.isfinite(vertices).all(axis=1)
     vertices[bad] = np.nan
     return _finish(vertices, nv, nu, "({}, {}, {})".format(*(fn.text for fn in fns)),

@@ -223,7 +223,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     """Render a mesh into a :class:`Frame` (see the module docstring)."""
     from . import raster
     from .kernels import warm
-    from .kernels.resolve import MODE_CONSTANT, MODE_FACE, MODE_VARYINGS
+    from .kernels.modes import MODE_CONSTANT, MODE_FACE, MODE_VARYINGS
 
     settings = settings or RenderSettings()
     validate_settings(settings)

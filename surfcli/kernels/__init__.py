@@ -3,7 +3,8 @@
 One decorator policy, :func:`kernel`, applies to all of them:
 
 * ``cache=True`` — compiled machine code is stored on disk, so only the very
-  first run on a machine pays for compilation.  Numba keeps the cache next to
+  first run on a machine pays for compilation (and an install normally ships
+  the same kernels compiled ahead of time, see :mod:`surfcli.kernels.aot`).  Numba keeps the cache next to
   the source (``__pycache__``); where the package folder is read-only (a
   system-wide install) :func:`_cache_dir_fallback` points Numba at a per-user
   folder instead, before Numba is imported.
@@ -53,14 +54,16 @@ def _cache_dir_fallback() -> None:
             return
 
 
-_cache_dir_fallback()
-
-import numba  # noqa: E402  (after the cache folder is settled)
-
-if os.environ.get("NUMBA_CACHE_DIR") and not numba.config.CACHE_DIR:
-    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
-
-
 def kernel(fn):
-    """The one Numba policy for every kernel (see the module docstring)."""
+    """The one Numba policy for every kernel (see the module docstring).
+
+    Numba is imported here, on the first kernel definition, so that a process
+    using the ahead-of-time extension (:mod:`surfcli.kernels.registry`) never
+    imports it; the cache folder is settled just before.
+    """
+    _cache_dir_fallback()
+    import numba
+
+    if os.environ.get("NUMBA_CACHE_DIR") and not numba.config.CACHE_DIR:
+        numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
     return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)

@@ -69,6 +69,15 @@ def _load_aot():
         return None, f"the AOT extension has no usable source hash ({exc})"
     if built != expected:
         return None, "the AOT extension was built from other kernel sources (rebuild: pip install .)"
+    from .aot import cpu_mask
+    try:
+        needed = int(_aot._cpu_mask())
+    except Exception as exc:
+        return None, f"the AOT extension does not say which CPU it was built for ({exc})"
+    if needed:
+        have = cpu_mask()
+        if have is None or needed & ~have:
+            return None, "the AOT extension was built for a CPU with features this one lacks"
     from .aot import EXPORTS
     missing = [name for name in _names() if not hasattr(_aot, name) or name not in EXPORTS]
     if missing:

@@ -10,10 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import kernel
+from .modes import MODE_FACE, MODE_VARYINGS, MODE_CONSTANT  # noqa: F401
 
-MODE_VARYINGS = 0      # colour = varyings[..., :3] (Gouraud)
-MODE_FACE = 1          # colour = per-face colour of the sample's side (flat)
-MODE_CONSTANT = 2      # colour = one colour per side (unlit)
 
 
 @kernel

@@ -28,8 +28,8 @@ import numpy as np
 from .workers import Workers, chunks
 
 MAX_SIDE = 1 << 18          # the fixed-point range of the kernels allows this many pixels a side
-TILE_W = 128                # screen tiles: 128 x 16 samples of depth, id and 3 varyings fit in L1
-TILE_H = 16
+TILE_W = 512                # screen tiles of 512 x 16 samples: wide spans amortise the per-row work,
+TILE_H = 16                 # and a tile's depth, id and varyings stay in L2
 CULL_MODES = {"none": 0, "back": 1, "front": 2}
 
 

@@ -407,11 +407,41 @@ def _bin(state, sub_start, n_faces, tri, tile_w, tile_h, n_tx, counts, cursor, b
 # vectorises the loops, even where they are not inlined.
 
 @kernel
+def _first_inside(e, s, inv, cap):
+    """Smallest t >= 0 with e + t s >= 0, for e < 0 < s (inv ~ 1/s); at most cap."""
+    q = -e * inv
+    if q >= cap:
+        return cap
+    t = np.int64(math.ceil(q))
+    while e + t * s < 0:
+        t += 1
+    while t > 0 and e + (t - 1) * s >= 0:
+        t -= 1
+    return t
+
+
+@kernel
+def _last_inside(e, s, inv, cap):
+    """Largest t with e + t s >= 0, for s < 0 <= e (inv ~ 1/s); at most cap."""
+    q = -e * inv
+    if q >= cap:
+        return cap
+    t = np.int64(math.floor(q))
+    while e + t * s < 0:
+        t -= 1
+    while e + (t + 1) * s >= 0:
+        t += 1
+    return t
+
+
+@kernel
 def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2):
     """Depth-test columns [i0, i1) of one row and write depth, primitive id and
     three perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw).
 
-    Branch-free, with every old value loaded unconditionally.
+    Branch-free, with every old value loaded unconditionally.  Depth is
+    computed in float64; 1/w and the varyings in float32 (the precision they
+    are stored in), which doubles the vector width.
     """
     d = drow[i0:i1]
     p = prow[i0:i1]
@@ -419,10 +449,16 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
     s1 = r1[i0:i1]
     s2 = r2[i0:i1]
     z0 = zc + i0 * dz
-    w0 = wc + i0 * dw
-    b0 = c0 + i0 * d0
-    b1 = c1 + i0 * d1
-    b2 = c2 + i0 * d2
+    # relative to i0, so the float32 terms stay small
+    w0 = np.float32(wc + i0 * dw)
+    dwf = np.float32(dw)
+    b0 = np.float32(c0 + i0 * d0)
+    b1 = np.float32(c1 + i0 * d1)
+    b2 = np.float32(c2 + i0 * d2)
+    e0 = np.float32(d0)
+    e1 = np.float32(d1)
+    e2 = np.float32(d2)
+    one = np.float32(1.0)
     for k in range(i1 - i0):
         zf = np.float32(z0 + k * dz)
         old = d[k]
@@ -433,10 +469,11 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
         m = zf < old
         d[k] = zf if m else old
         p[k] = pid if m else po
-        wv = 1.0 / (w0 + k * dw)
-        v0 = np.float32((b0 + k * d0) * wv)
-        v1 = np.float32((b1 + k * d1) * wv)
-        v2 = np.float32((b2 + k * d2) * wv)
+        kf = np.float32(k)
+        wv = one / (w0 + kf * dwf)
+        v0 = (b0 + kf * e0) * wv
+        v1 = (b1 + kf * e1) * wv
+        v2 = (b2 + kf * e2) * wv
         s0[k] = v0 if m else o0
         s1[k] = v1 if m else o1
         s2[k] = v2 if m else o2
@@ -576,6 +613,11 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
             e1r = E1 + bias1
             e2r = E2 + bias2
             small = tmax - tmin < 6
+            # reciprocal steps: the span ends are estimated by a multiply and
+            # made exact with integer checks (no division per row)
+            inv_s0 = 1.0 / s0 if s0 != 0 else 0.0
+            inv_s1 = 1.0 / s1 if s1 != 0 else 0.0
+            inv_s2 = 1.0 / s2 if s2 != 0 else 0.0
             if small:
                 # most triangles of a fine mesh are this small and many cover
                 # no sample at all: find that out before any plane setup
@@ -643,22 +685,25 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
                         if edge == 0:
                             e = e0r
                             s = s0
+                            inv = inv_s0
                         elif edge == 1:
                             e = e1r
                             s = s1
+                            inv = inv_s1
                         else:
                             e = e2r
                             s = s2
+                            inv = inv_s2
                         if s > 0:
                             if e < 0:
-                                need = (-e + s - 1) // s
+                                need = _first_inside(e, s, inv, tmax + 1)
                                 if need > tlo:
                                     tlo = need
                         elif s < 0:
                             if e < 0:
                                 thi = -1
                             else:
-                                lim = e // (-s)
+                                lim = _last_inside(e, s, inv, tmax)
                                 if lim < thi:
                                     thi = lim
                         else:

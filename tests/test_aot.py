@@ -192,7 +192,7 @@ def test_table_names_the_kernel_parameters():
 
 # ------------------------------------------------------------ the GIL
 
-def long_call(ns, width=4096, layers=2000):
+def long_call(ns, width=4096, layers=8000):
     """(kernel name, args) of the longest kernel call while rasterizing, on one thread,
     a 4096 x 8 strip covered `layers` times: the fill of every pixel, ~0.2 s."""
     x = np.array([-1.0, 1.0, 1.0, -1.0])

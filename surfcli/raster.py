@@ -262,12 +262,19 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target,
     code = np.empty(n, dtype=np.uint8)
     workers.map(lambda lo, hi: kr._project(pos, M, W, H, gx, gy, sv, code, lo, hi), chunks(n, T))
 
-    # 2. face setup: reject, accept, or mark for clipping
+    # 2. face setup: reject, accept (and count per screen tile), or mark for clipping
     tri = np.empty((m, 8), dtype=np.int32)
     state = np.empty(m, dtype=np.uint8)
+    tile_w = tile_w or TILE_W
+    tile_h = tile_h or TILE_H
+    n_tx = -(-W // tile_w)
+    n_ty = -(-H // tile_h)
+    n_tiles = n_tx * n_ty
     face_chunks = chunks(m, 4 * T)
-    res = workers.map(lambda lo, hi: kr._setup(faces, code, sv, W, H, cull, tri, state, lo, hi),
-                      face_chunks)
+    counts = np.zeros((len(face_chunks), n_tiles), dtype=np.int64)
+    res = workers.map(lambda c, lo, hi: kr._setup(faces, code, sv, W, H, cull, tri, state, tile_w, tile_h,
+                                                  n_tx, counts[c], lo, hi),
+                      [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
     drawn = sum(r[0] for r in res)
     culled = sum(r[1] for r in res)
     nclip = sum(r[2] for r in res)
@@ -300,17 +307,13 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target,
             culled += c2
 
     # 4. bin by screen tile, keeping submission order inside each tile
-    tile_w = tile_w or TILE_W
-    tile_h = tile_h or TILE_H
-    n_tx = -(-W // tile_w)
-    n_ty = -(-H // tile_h)
-    n_tiles = n_tx * n_ty
-    counts = np.zeros((len(face_chunks), n_tiles), dtype=np.int64)
     none = np.zeros(1, dtype=np.int64)
     no_bins = np.zeros(1, dtype=np.int32)
-    workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, tile_w, tile_h, n_tx, counts[c], none,
-                                          no_bins, False, lo, hi),
-                [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
+    if n_sub:
+        # the clipped pieces join their face's chunk count
+        workers.map(lambda c, lo, hi: kr._bin(state, sub_start, m, tri, tile_w, tile_h, n_tx, counts[c], none,
+                                              no_bins, False, lo, hi),
+                    [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
     per_tile = counts.sum(axis=0)
     tile_start = np.zeros(n_tiles + 1, dtype=np.int64)
     np.cumsum(per_tile, out=tile_start[1:])

@@ -190,12 +190,15 @@ def _setup_one(t, face, a, b, c, sv, width, height, cull, tri):
 
 
 @kernel
-def _setup(faces, code, sv, width, height, cull, tri, state, lo, hi):
+def _setup(faces, code, sv, width, height, cull, tri, state, tile_w, tile_h, n_tx, counts, lo, hi):
     """Classify and set up faces[lo:hi] into slots lo:hi.
 
-    state[f] becomes TRI_DRAW, TRI_EMPTY or TRI_CLIP.  Returns
-    (drawn, culled, needs_clip).
+    state[f] becomes TRI_DRAW, TRI_EMPTY or TRI_CLIP; every drawn face is
+    counted in counts (n_tiles,) i8 for each screen tile its box touches (the
+    first half of the binning).  Returns (drawn, culled, needs_clip).
     """
+    no_cursor = np.zeros(1, dtype=np.int64)
+    no_bins = np.zeros(1, dtype=np.int32)
     drawn = 0
     culled = 0
     nclip = 0
@@ -221,6 +224,7 @@ def _setup(faces, code, sv, width, height, cull, tri, state, lo, hi):
         if r == 1:
             state[f] = TRI_DRAW
             drawn += 1
+            _bin_one(tri, f, tile_w, tile_h, n_tx, counts, no_cursor, no_bins, False)
         else:
             state[f] = TRI_EMPTY
             if r < 0:
@@ -389,12 +393,13 @@ def _bin_one(tri, t, tile_w, tile_h, n_tx, counts, cursor, bins, fill):
 def _bin(state, sub_start, n_faces, tri, tile_w, tile_h, n_tx, counts, cursor, bins, fill, lo, hi):
     """Bin faces[lo:hi] (and their clipped pieces, right after them) into screen tiles.
 
-    fill=False counts into counts (n_tiles,) i8; fill=True appends triangle
-    indices to bins at cursor (n_tiles,) i8, keeping submission order.
+    fill=False counts the clipped pieces into counts (n_tiles,) i8 (_setup
+    has counted the other faces); fill=True appends triangle indices to bins
+    at cursor (n_tiles,) i8, keeping submission order.
     """
     for f in range(lo, hi):
         s = state[f]
-        if s == TRI_DRAW:
+        if s == TRI_DRAW and fill:
             _bin_one(tri, f, tile_w, tile_h, n_tx, counts, cursor, bins, fill)
         elif s == TRI_CLIP:
             for t in range(n_faces + sub_start[f], n_faces + sub_start[f + 1]):
@@ -619,21 +624,54 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
             inv_s1 = 1.0 / s1 if s1 != 0 else 0.0
             inv_s2 = 1.0 / s2 if s2 != 0 else 0.0
             if small:
-                # most triangles of a fine mesh are this small and many cover
-                # no sample at all: find that out before any plane setup
-                worst = np.int64(-1)
+                # Most triangles of a fine mesh are this narrow and cover a
+                # sample or two, or none: test each sample of the box and,
+                # only for the covered ones, interpolate from the exact
+                # barycentrics (no plane setup, no varying fetched in vain).
+                inv_area = 1.0 / area
+                z0 = sv[v0, 2]
+                z1 = sv[v1, 2]
+                z2 = sv[v2, 2]
+                iw0 = sv[v0, 3]
+                iw1 = sv[v1, 3]
+                iw2 = sv[v2, 3]
+                var = var_b if (pid & 1) == 1 else var_f
+                lbx0 = bx0 - ox
                 r0_ = e0r
                 r1_ = e1r
                 r2_ = e2r
                 for j in range(ry0, ry1 + 1):
+                    jl = j - oy
                     for ti in range(tmin, tmax + 1):
-                        # >= 0 exactly when the sample is covered
-                        worst = max(worst, (r0_ + ti * s0) | (r1_ + ti * s1) | (r2_ + ti * s2))
+                        f0 = r0_ + ti * s0
+                        f1 = r1_ + ti * s1
+                        f2 = r2_ + ti * s2
+                        if (f0 | f1 | f2) < 0:
+                            continue
+                        i = lbx0 + ti
+                        frags += 1
+                        if do_count:
+                            cnt[jl, i] += 1
+                        l0 = (f0 - bias0) * inv_area
+                        l1 = (f1 - bias1) * inv_area
+                        l2 = (f2 - bias2) * inv_area
+                        zf = np.float32(l0 * z0 + l1 * z1 + l2 * z2)
+                        if depth_test and not (zf < depth[jl, i]):
+                            continue
+                        depth[jl, i] = zf
+                        prim[jl, i] = pid
+                        if K > 0:
+                            q0 = l0 * iw0
+                            q1 = l1 * iw1
+                            q2 = l2 * iw2
+                            rs = 1.0 / (q0 + q1 + q2)
+                            for k in range(K):
+                                vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
+                                                             + q2 * var[v2, k]) * rs)
                     r0_ += B0 * SUBPIXEL
                     r1_ += B1 * SUBPIXEL
                     r2_ += B2 * SUBPIXEL
-                if worst < 0:
-                    continue
+                continue
             inv_area = 1.0 / area
             # plane equations relative to pixel (bx0, ry0)
             z0 = sv[v0, 2]
@@ -680,37 +718,36 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
                 # span of columns t in [tlo, thi] where all e + t*s >= 0
                 tlo = tmin
                 thi = tmax
-                if not small:
-                    for edge in range(3):
-                        if edge == 0:
-                            e = e0r
-                            s = s0
-                            inv = inv_s0
-                        elif edge == 1:
-                            e = e1r
-                            s = s1
-                            inv = inv_s1
+                for edge in range(3):
+                    if edge == 0:
+                        e = e0r
+                        s = s0
+                        inv = inv_s0
+                    elif edge == 1:
+                        e = e1r
+                        s = s1
+                        inv = inv_s1
+                    else:
+                        e = e2r
+                        s = s2
+                        inv = inv_s2
+                    if s > 0:
+                        if e < 0:
+                            need = _first_inside(e, s, inv, tmax + 1)
+                            if need > tlo:
+                                tlo = need
+                    elif s < 0:
+                        if e < 0:
+                            thi = -1
                         else:
-                            e = e2r
-                            s = s2
-                            inv = inv_s2
-                        if s > 0:
-                            if e < 0:
-                                need = _first_inside(e, s, inv, tmax + 1)
-                                if need > tlo:
-                                    tlo = need
-                        elif s < 0:
-                            if e < 0:
-                                thi = -1
-                            else:
-                                lim = _last_inside(e, s, inv, tmax)
-                                if lim < thi:
-                                    thi = lim
-                        else:
-                            if e < 0:
-                                thi = -1
-                        if tlo > thi:
-                            break
+                            lim = _last_inside(e, s, inv, tmax)
+                            if lim < thi:
+                                thi = lim
+                    else:
+                        if e < 0:
+                            thi = -1
+                    if tlo > thi:
+                        break
                 if tlo <= thi:
                     zr = z_base + dj * z_dj
                     wr = w_base + dj * w_dj
@@ -719,71 +756,45 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
                     jl = j - oy
                     drow = depth[jl]
                     prow = prim[jl]
-                    if small:
-                        # a few columns: every sample tested against the edges,
-                        # branch-free (coverage and depth are unpredictable here)
-                        for ti in range(tlo, thi + 1):
-                            cov = ((e0r + ti * s0) | (e1r + ti * s1) | (e2r + ti * s2)) >= 0
-                            i = lbx0 + ti
-                            frags += np.int64(cov)
-                            if do_count:
-                                cnt[jl, i] += np.int32(cov)
-                            zf = np.float32(zr + ti * z_di)
-                            old = drow[i]
-                            po = prow[i]
-                            if depth_test:
-                                m = cov and zf < old
-                            else:
-                                m = cov
-                            drow[i] = zf if m else old
-                            prow[i] = pid if m else po
-                            if K > 0:
-                                wv = 1.0 / (wr + ti * w_di)
-                                for k in range(K):
-                                    ov = vbuf[k, jl, i]
-                                    nv = np.float32((a_row[k] + ti * a_di[k]) * wv)
-                                    vbuf[k, jl, i] = nv if m else ov
+                    # a span [i0, i1) known to be covered: branch-free loops
+                    # that the compiler vectorises
+                    i0 = lbx0 + tlo
+                    i1 = lbx0 + thi + 1
+                    frags += i1 - i0
+                    if do_count:
+                        crow = cnt[jl]
+                        for i in range(i0, i1):
+                            crow[i] += 1
+                    zc = zr - lbx0 * z_di
+                    if depth_test and K == 3:
+                        # the common case (Gouraud colours), fused into one loop
+                        wc = wr - lbx0 * w_di
+                        _span3(i0, i1, pid, zc, z_di, wc, w_di,
+                               a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                               a_row[2] - lbx0 * a_di[2], a_di[2],
+                               drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl])
+                        continue_rows = True
+                    elif depth_test and K == 0:
+                        _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
+                        continue_rows = True
                     else:
-                        # a span [i0, i1) known to be covered: branch-free passes
-                        # that the compiler can vectorise (depth and id, then each
-                        # varying), with the depth-test outcome kept in mrow
-                        i0 = lbx0 + tlo
-                        i1 = lbx0 + thi + 1
-                        frags += i1 - i0
-                        if do_count:
-                            crow = cnt[jl]
-                            for i in range(i0, i1):
-                                crow[i] += 1
-                        zc = zr - lbx0 * z_di
-                        if depth_test and K == 3:
-                            # the common case (Gouraud colours), fused into one loop
-                            wc = wr - lbx0 * w_di
-                            _span3(i0, i1, pid, zc, z_di, wc, w_di,
-                                   a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
-                                   a_row[2] - lbx0 * a_di[2], a_di[2],
-                                   drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl])
-                            continue_rows = True
-                        elif depth_test and K == 0:
+                        continue_rows = False
+                    if not continue_rows:
+                        # any other varying count: depth and id first (the test's
+                        # outcome kept in mrow), then one pass per varying
+                        if depth_test:
                             _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
-                            continue_rows = True
                         else:
-                            continue_rows = False
-                        if not continue_rows:
-                            # any other varying count: depth and id first (the test's
-                            # outcome kept in mrow), then one pass per varying
-                            if depth_test:
-                                _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
-                            else:
-                                for i in range(i0, i1):
-                                    drow[i] = np.float32(zc + i * z_di)
-                                    prow[i] = pid
-                                    mrow[i] = 1.0
-                            if K > 0:
-                                wc = wr - lbx0 * w_di
-                                for i in range(i0, i1):
-                                    wrow[i] = 1.0 / (wc + i * w_di)
-                                for k in range(K):
-                                    _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, jl])
+                            for i in range(i0, i1):
+                                drow[i] = np.float32(zc + i * z_di)
+                                prow[i] = pid
+                                mrow[i] = 1.0
+                        if K > 0:
+                            wc = wr - lbx0 * w_di
+                            for i in range(i0, i1):
+                                wrow[i] = 1.0 / (wc + i * w_di)
+                            for k in range(K):
+                                _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, jl])
                 e0r += B0 * SUBPIXEL
                 e1r += B1 * SUBPIXEL
                 e2r += B2 * SUBPIXEL

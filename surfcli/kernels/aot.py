@@ -89,7 +89,8 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("sv", F64M), ("code", U8V), ("lo", I8), ("hi", I8))),
     "_setup": ("raster", "UniTuple(int64, 3)", (
         ("faces", I32M), ("code", U8V), ("sv", F64M), ("width", I8), ("height", I8), ("cull", I8),
-        ("tri", I32M), ("state", U8V), ("lo", I8), ("hi", I8))),
+        ("tri", I32M), ("state", U8V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("counts", I64V),
+        ("lo", I8), ("hi", I8))),
     "_clip": ("raster", "UniTuple(int64, 2)", (
         ("faces", I32M), ("state", U8V), ("pos", F64M), ("m", F64M), ("var_f", F32M), ("var_b", F32M),
         ("gx", F8), ("gy", F8), ("n_base", I8),

@@ -29,10 +29,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+import surfcli
 from surfcli.kernels import aot, registry
 from surfcli.raster import rasterize
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# the folder holding the surfcli package these tests import (the source tree in
+# a development install, site-packages in CI): where the built extension is
+PKG_PARENT = os.path.dirname(os.path.dirname(os.path.abspath(surfcli.__file__)))
 
 
 def _aot_reason():
@@ -340,7 +343,7 @@ def _run(code, cwd, **env):
 
 def test_edited_kernel_source_falls_back_to_jit(tmp_path):
     """A copy of the package with the built extension: used as is, not once a kernel file changes."""
-    shutil.copytree(os.path.join(ROOT, "surfcli"), tmp_path / "surfcli",
+    shutil.copytree(os.path.join(PKG_PARENT, "surfcli"), tmp_path / "surfcli",
                     ignore=shutil.ignore_patterns("__pycache__"))
     code = """
         import surfcli.kernels.registry as r
@@ -373,7 +376,8 @@ _NUMBA_FREE = """
 def test_get_imports_no_numba_and_no_kernel_module():
     """registry.get() on the AOT path loads neither Numba nor the JIT kernel modules."""
     out = _run(_NUMBA_FREE.format(setup="import surfcli.kernels.registry as r",
-                                  action="assert r.get().kind == 'aot'", modules=KERNEL_MODULES), ROOT).split()
+                                  action="assert r.get().kind == 'aot'", modules=KERNEL_MODULES),
+               PKG_PARENT).split()
     assert out[0] == out[1], f"get() imported {int(out[1]) - int(out[0])} numba modules"
     assert out[2] == "-", f"get() imported {out[2]}"
 
@@ -384,9 +388,6 @@ def test_get_imports_no_numba_and_no_kernel_module():
     "render(graph('sin(x)*cos(y)', grid=(20, 20)))",
 ])
 def test_aot_process_imports_no_numba(action):
-    out = _run(_NUMBA_FREE.format(setup="", action=action, modules=KERNEL_MODULES), ROOT).split()
-    if out[1] != "0":
-        pytest.xfail("numba is imported outside the registry's AOT path (at the time of writing: "
-                     "surfcli/kernels/__init__.py imports it eagerly, and render.py imports "
-                     "surfcli.kernels.resolve for its MODE_* constants)")
+    out = _run(_NUMBA_FREE.format(setup="", action=action, modules=KERNEL_MODULES), PKG_PARENT).split()
+    assert out[1] == "0", f"{out[1]} numba modules imported on the AOT path"
     assert out[2] == "-"

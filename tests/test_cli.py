@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from importlib.metadata import version
 from pathlib import Path
@@ -97,14 +98,20 @@ def test_default_output_names(runner, tmp_path):
     ball.parent.mkdir()
     import trimesh
     trimesh.creation.icosphere(subdivisions=1).export(ball)
-    with runner.isolated_filesystem(temp_dir=tmp_path) as cwd:
+    cwd = tmp_path / "work"
+    cwd.mkdir()
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
         run(runner, "plot", EXPR, *GRID, *SMALL)
         run(runner, "param", *TORUS, "--grid", "12x8", *SMALL)
         run(runner, "render", ball, *SMALL)
-        names = sorted(p.name for p in Path(cwd).iterdir())
-        assert names == ["ball.png", "param.png", "plot.png"]
-        for n in names:
-            assert img(Path(cwd) / n).shape == (30, 40, 3)
+    finally:
+        os.chdir(old)
+    names = sorted(p.name for p in cwd.iterdir())
+    assert names == ["ball.png", "param.png", "plot.png"]
+    for n in names:
+        assert img(cwd / n).shape == (30, 40, 3)
     assert sorted(p.name for p in ball.parent.iterdir()) == ["ball.stl"]
 
 

@@ -81,7 +81,8 @@ def _no_resolve() -> dict:
     """Placeholder resolve arguments for a full-frame fill (never read)."""
     z3 = np.zeros(3, dtype=np.float32)
     return {"face_f": np.zeros((1, 3), dtype=np.float32), "face_b": np.zeros((1, 3), dtype=np.float32),
-            "const_f": z3, "const_b": z3, "mode": 0, "bg": z3, "aa": 1,
+            "const_f": np.zeros((1, 3), dtype=np.float32), "const_b": np.zeros((1, 3), dtype=np.float32),
+            "mode": 0, "bg": z3, "aa": 1,
             "out": np.zeros((1, 1, 3), dtype=np.uint8), "depth_out": np.zeros((1, 1), dtype=np.float32)}
 
 
@@ -121,7 +122,8 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     depth = np.full((int(height), int(width)), np.inf, dtype=np.float32)
     rs = {"face_f": np.ascontiguousarray(face_front if face_front is not None else np.zeros((1, 3)), dtype=np.float32),
           "face_b": np.ascontiguousarray(face_back if face_back is not None else np.zeros((1, 3)), dtype=np.float32),
-          "const_f": np.asarray(const_front, dtype=np.float32), "const_b": np.asarray(const_back, dtype=np.float32),
+          "const_f": np.asarray(const_front, dtype=np.float32).reshape(1, 3),
+          "const_b": np.asarray(const_back, dtype=np.float32).reshape(1, 3),
           "mode": int(mode), "bg": bg, "aa": aa, "out": color, "depth_out": depth}
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)

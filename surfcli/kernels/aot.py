@@ -108,11 +108,11 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
         ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("cnt", I32M),
         ("depth_test", B1), ("do_count", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V),
-        ("local", B1), ("face_f", F32M), ("face_b", F32M), ("const_f", F32V), ("const_b", F32V),
+        ("local", B1), ("face_f", F32M), ("face_b", F32M), ("const_f", F32M), ("const_b", F32M),
         ("mode", I8), ("bg", F32V), ("aa", I8), ("out", U8C), ("depth_out", F32M))),
     "_resolve": ("resolve", "void", (
         ("prim", I32M), ("vbuf", F32C), ("face_f", F32M), ("face_b", F32M),
-        ("const_f", F32V), ("const_b", F32V), ("mode", I8), ("bg", F32V), ("aa", I8),
+        ("const_f", F32M), ("const_b", F32M), ("mode", I8), ("bg", F32V), ("aa", I8),
         ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),
     "_vertex_normals": ("geometry", "void", (
         ("vertices", F64M), ("faces", I32M), ("out", F32M))),

@@ -21,7 +21,8 @@ def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, oy
     Output pixel (oy + j, ox + i) is the mean of samples (sy0 + j aa + dj,
     sx0 + i aa + di), 0 <= dj, di < aa, of prim (Hs, Ws) i4 and vbuf
     (K, Hs, Ws) f4 varying planes (K >= 3 for MODE_VARYINGS); face_f, face_b
-    (F, 3) f4; const_f, const_b, bg (3,) f4.
+    (F, 3) f4; const_f, const_b (1, 3) f4 (one row: the colour of each
+    side); bg (3,) f4.
     """
     inv = 1.0 / (aa * aa)
     for jo in range(ny):
@@ -35,32 +36,26 @@ def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, oy
                 for si in range(sx0 + io * aa, sx0 + io * aa + aa):
                     p = prim[sj, si]
                     if p < 0:
-                        r += bg[0]
-                        g += bg[1]
-                        b += bg[2]
+                        c0 = bg[0]
+                        c1 = bg[1]
+                        c2 = bg[2]
                     elif mode == MODE_VARYINGS:
-                        r += vbuf[0, sj, si]
-                        g += vbuf[1, sj, si]
-                        b += vbuf[2, sj, si]
-                    elif mode == MODE_FACE:
-                        f = p >> 1
-                        if (p & 1) == 1:
-                            r += face_b[f, 0]
-                            g += face_b[f, 1]
-                            b += face_b[f, 2]
-                        else:
-                            r += face_f[f, 0]
-                            g += face_f[f, 1]
-                            b += face_f[f, 2]
+                        c0 = vbuf[0, sj, si]
+                        c1 = vbuf[1, sj, si]
+                        c2 = vbuf[2, sj, si]
                     else:
-                        if (p & 1) == 1:
-                            r += const_b[0]
-                            g += const_b[1]
-                            b += const_b[2]
+                        if mode == MODE_FACE:
+                            src = face_b if (p & 1) == 1 else face_f
+                            f = p >> 1
                         else:
-                            r += const_f[0]
-                            g += const_f[1]
-                            b += const_f[2]
+                            src = const_b if (p & 1) == 1 else const_f
+                            f = 0
+                        c0 = src[f, 0]
+                        c1 = src[f, 1]
+                        c2 = src[f, 2]
+                    r += c0
+                    g += c1
+                    b += c2
             out[j, i, 0] = _to_byte(r * inv)
             out[j, i, 1] = _to_byte(g * inv)
             out[j, i, 2] = _to_byte(b * inv)
@@ -68,9 +63,5 @@ def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, oy
 
 @kernel
 def _to_byte(v):
-    v = v * 255.0 + 0.5
-    if v < 0.0:
-        return np.uint8(0)
-    if v > 255.0:
-        return np.uint8(255)
-    return np.uint8(int(v))
+    """[0, 1] -> 0..255, rounded, clamped (branch-free)."""
+    return np.uint8(min(max(v * 255.0 + 0.5, 0.0), 255.0))

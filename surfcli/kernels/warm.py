@@ -58,7 +58,7 @@ def ensure_compiled() -> tuple[bool, float | None]:
     out = np.empty((2, 2, 3), dtype=np.uint8)
     face = np.zeros((1, 3), dtype=np.float32)
     const = np.zeros(3, dtype=np.float32)
-    kv._resolve(res.prim, res.planes, face, face, const, const, kv.MODE_VARYINGS, const, 2, out, 0, 0, 2, 2, 0, 0)
+    kv._resolve(res.prim, res.planes, face, face, face, face, kv.MODE_VARYINGS, const, 2, out, 0, 0, 2, 2, 0, 0)
     from ..raster import rasterize_resolved
     rasterize_resolved(clip[:, :3].copy(), faces, 2, 2, 3, np.eye(4), var, var * 0.5, mode=kv.MODE_VARYINGS)
     kg._vertex_normals(clip[:, :3].copy(), faces, np.empty((3, 3), dtype=np.float32))

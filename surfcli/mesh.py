@@ -98,11 +98,20 @@ class Mesh:
 
 
 def normalize_rows(v: np.ndarray) -> np.ndarray:
-    """Rows scaled to unit length; zero rows stay zero."""
-    length = np.sqrt(np.einsum("ij,ij->i", v, v))
-    out = np.zeros_like(v, dtype=np.float64)
-    ok = length > 0
-    out[ok] = v[ok] / length[ok, None]
+    """Rows scaled to unit length; zero (or non-finite) rows become zero.
+
+    Each row is divided by its largest component first, so lengths neither
+    overflow nor underflow at extreme scales.
+    """
+    v = np.asarray(v, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        big = np.abs(v).max(axis=1) if len(v) else np.zeros(0)
+        ok = (big > 0) & np.isfinite(big)
+        w = np.zeros_like(v)
+        w[ok] = v[ok] / big[ok, None]
+        length = np.sqrt(np.einsum("ij,ij->i", w, w))
+    out = np.zeros_like(v)
+    out[ok] = w[ok] / length[ok, None]
     return out
 
 

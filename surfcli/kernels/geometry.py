@@ -32,6 +32,14 @@ def _vertex_normals(vertices, faces, out):
     n = vertices.shape[0]
     acc = out             # sums in float32: they are only normalised
     acc[:] = 0.0
+    # one common scale for all faces keeps the area weighting and float32 range
+    extent = 0.0
+    for v in range(n):
+        for d in range(3):
+            x = abs(vertices[v, d])
+            if math.isfinite(x) and x > extent:
+                extent = x
+    scale = 1.0 / (extent * extent) if extent > 0.0 and math.isfinite(1.0 / (extent * extent)) else 1.0
     for f in range(faces.shape[0]):
         a = faces[f, 0]
         b = faces[f, 1]
@@ -39,6 +47,10 @@ def _vertex_normals(vertices, faces, out):
         nx, ny, nz = _cross(vertices, a, b, c)
         if not (math.isfinite(nx) and math.isfinite(ny) and math.isfinite(nz)):
             continue
+        # float32 sums: bring the area weight into range (only ratios matter)
+        nx *= scale
+        ny *= scale
+        nz *= scale
         for v in (a, b, c):
             acc[v, 0] += nx
             acc[v, 1] += ny
@@ -47,6 +59,11 @@ def _vertex_normals(vertices, faces, out):
         x = acc[v, 0]
         y = acc[v, 1]
         z = acc[v, 2]
+        big = max(abs(x), max(abs(y), abs(z)))
+        if big > 0.0 and math.isfinite(big):
+            x /= big                     # scaled first: no overflow or underflow
+            y /= big
+            z /= big
         length = math.sqrt(x * x + y * y + z * z)
         if length > 0.0 and math.isfinite(length):
             out[v, 0] = x / length
@@ -73,8 +90,9 @@ def _valid_faces(vertices, faces, keep):
         ok = a != b and b != c and a != c
         if ok:
             nx, ny, nz = _cross(vertices, a, b, c)
-            n2 = nx * nx + ny * ny + nz * nz
-            ok = math.isfinite(n2) and n2 > 0.0
+            # componentwise: |n|^2 would underflow (or overflow) at extreme scales
+            ok = (math.isfinite(nx) and math.isfinite(ny) and math.isfinite(nz)
+                  and (nx != 0.0 or ny != 0.0 or nz != 0.0))
             for v in (a, b, c):
                 for d in range(3):
                     if not math.isfinite(vertices[v, d]):
@@ -153,22 +171,27 @@ def _bounds(points, used, out):
     c0 = 0.5 * (lo0 + hi0)
     c1 = 0.5 * (lo1 + hi1)
     c2 = 0.5 * (lo2 + hi2)
-    r2 = 0.0
+    r2 = 0.0                 # the largest distance so far
     for v in range(points.shape[0]):
         x = points[v, 0]
         y = points[v, 1]
         z = points[v, 2]
         if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
             continue
-        d = (x - c0) * (x - c0) + (y - c1) * (y - c1) + (z - c2) * (z - c2)
-        r2 = max(r2, d)
+        dx = abs(x - c0)
+        dy = abs(y - c1)
+        dz = abs(z - c2)
+        big = max(dx, max(dy, dz))
+        if big > 0.0:
+            d = big * math.sqrt((dx / big) ** 2 + (dy / big) ** 2 + (dz / big) ** 2)
+            r2 = max(r2, d)
     out[0] = lo0
     out[1] = lo1
     out[2] = lo2
     out[3] = hi0
     out[4] = hi1
     out[5] = hi2
-    out[6] = math.sqrt(r2)
+    out[6] = r2              # (the largest distance itself)
     return count
 
 

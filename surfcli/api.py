@@ -23,7 +23,7 @@ import numpy as np
 
 from .camera import Camera
 from .mesh import Mesh, MeshError
-from .render import Frame, RenderSettings, render
+from .render import Frame, RenderSettings, format_bytes, render
 
 MAX_GRID_POINTS = 50_000_000     # samples of one tessellation, before any budget check
 
@@ -49,6 +49,11 @@ def settings_from(**options) -> RenderSettings:
             raise TypeError("lights must be Light objects or light text")
     if isinstance(options.get("size"), str):
         options["size"] = parse_size(options["size"])
+    camera = options.get("camera")
+    if camera is not None:
+        if not isinstance(camera, Camera):
+            raise TypeError("camera must be a Camera")
+        options["camera"] = Camera.from_dict(camera.to_dict())     # the file checks: sizes, matrices
     return RenderSettings(**options)
 
 
@@ -60,8 +65,20 @@ def parse_size(text: str) -> tuple[int, int]:
     return int(parts[0]), int(parts[1])
 
 
+def _whole(value, what: str) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer, float, np.floating)):
+        raise ValueError(f"{what} must be a whole number, got {value!r}")
+    if isinstance(value, (float, np.floating)) and not (math.isfinite(value) and value == int(value)):
+        raise ValueError(f"{what} must be a whole number, got {value!r}")
+    return int(value)
+
+
 def _check_grid(grid) -> tuple[int, int]:
-    nx, ny = (int(grid[0]), int(grid[1]))
+    try:
+        nx, ny = grid
+    except (TypeError, ValueError):
+        raise ValueError(f"a grid is two sample counts (nx, ny), got {grid!r}") from None
+    nx, ny = _whole(nx, "a grid's sample count"), _whole(ny, "a grid's sample count")
     if nx < 2 or ny < 2:
         raise ValueError(f"a grid needs at least 2 samples each way, got {nx}x{ny}")
     if nx * ny > MAX_GRID_POINTS:
@@ -70,12 +87,90 @@ def _check_grid(grid) -> tuple[int, int]:
 
 
 def _check_range(name, rng) -> tuple[float, float]:
-    a, b = float(rng[0]), float(rng[1])
+    try:
+        a, b = (float(rng[0]), float(rng[1]))
+        if len(rng) != 2:
+            raise ValueError
+    except (TypeError, ValueError, IndexError, OverflowError):
+        raise ValueError(f"the {name} range must be two numbers (a, b), got {rng!r}") from None
     if not (math.isfinite(a) and math.isfinite(b)):
         raise ValueError(f"the {name} range must be finite, got {a}:{b}")
     if a == b:
         raise ValueError(f"the {name} range is empty ({a}:{b})")
+    if not math.isfinite(b - a):
+        raise ValueError(f"the {name} range {a}:{b} is too wide (its length overflows double precision)")
     return a, b
+
+
+def _check_axis(name: str, rng: tuple[float, float], count: int) -> None:
+    """Refuse a range too narrow for its sample count: neighbouring samples must differ."""
+    xs = np.linspace(rng[0], rng[1], count)
+    steps = np.diff(xs) if rng[1] > rng[0] else -np.diff(xs)
+    if not (steps > 0).all():
+        raise ValueError(f"the {name} range {rng[0]!r}:{rng[1]!r} is too narrow for {count} samples "
+                         "(neighbouring samples coincide in double precision)")
+
+
+# bytes per grid sample while a source tessellates (measured peaks plus headroom), not
+# counting the expression's own temporaries (8 bytes per sample and live array)
+_BUILD_BYTES = {"graph": 128, "param": 256}
+
+
+def estimate_grid_bytes(kind: str, grid, exprs=()) -> int:
+    """Peak bytes of tessellating a graph ("graph") or parametric surface ("param") on grid."""
+    nx, ny = (int(grid[0]), int(grid[1]))
+    n = nx * ny
+    peak = max((getattr(e, "peak_arrays", 1) for e in exprs), default=1)
+    results = 3 if kind == "param" else 1
+    return n * (_BUILD_BYTES[kind] + 8 * (peak + results))
+
+
+def preflight(settings: RenderSettings, kind: str | None = None, grid=None, exprs=()) -> None:
+    """Refuse a render that cannot be done, before anything big is allocated.
+
+    Checks the settings, the rasterizer's size limit for image size x aa, and
+    the memory budget for the image buffers plus, for a grid source, the
+    tessellation (estimated from the grid size and the expressions).
+    Raises ValueError for bad settings and BudgetError over a limit.
+    """
+    from .raster import MAX_SIDE
+    from .render import BudgetError, estimate_render_bytes, memory_budget, validate_settings
+
+    validate_settings(settings)
+    width, height = settings.image_size()
+    aa = int(settings.aa)
+    if width * aa > MAX_SIDE or height * aa > MAX_SIDE:
+        raise BudgetError(f"a {width}x{height} image with aa {aa} is {width * aa}x{height * aa} samples; "
+                          f"the limit is {MAX_SIDE} samples a side")
+    n_vertices = n_faces = 0
+    build = 0
+    if grid is not None:
+        nx, ny = (int(grid[0]), int(grid[1]))
+        n_vertices, n_faces = nx * ny, 2 * (nx - 1) * (ny - 1)
+        build = estimate_grid_bytes(kind or "graph", grid, exprs)
+    need = max(build, estimate_render_bytes(width, height, aa, n_vertices, n_faces))
+    budget = memory_budget(settings)
+    if need > budget:
+        what = f"{width}x{height} pixels, aa {aa}"
+        if grid is not None:
+            what += f", a {grid[0]}x{grid[1]} grid"
+        raise BudgetError(f"this render needs about {format_bytes(need)} of buffers ({what}), over the "
+                          f"budget of {format_bytes(budget)}; raise it with --max-memory or SURFCLI_MAX_MEMORY")
+
+
+def _nothing_to_draw(values: list[np.ndarray]) -> MeshError:
+    """A precise error for a grid whose every triangle was dropped."""
+    finite = np.ones(values[0].shape, dtype=bool)
+    for v in values:
+        finite &= np.isfinite(v)
+    k = int(finite.sum())
+    if k == 0:
+        return MeshError("nothing to draw: the expression is undefined (NaN or inf) everywhere on the grid")
+    lo = min(float(v[finite].min()) for v in values)
+    hi = max(float(v[finite].max()) for v in values)
+    return MeshError(f"nothing to draw: {k} of {finite.size} grid points are defined (values {lo:.3g} to "
+                     f"{hi:.3g}), but no triangle has three defined corners and an area that double "
+                     "precision can hold")
 
 
 def _warm() -> dict:
@@ -91,13 +186,53 @@ def _timed_render(mesh: Mesh, settings: RenderSettings, stage: str, seconds: flo
     return frame
 
 
+def _compiled(expr, variables):
+    from .sources.expression import Expression, compile_expression
+    return expr if isinstance(expr, Expression) else compile_expression(expr, variables)
+
+
+def check_plot(expr, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), settings: RenderSettings | None = None):
+    """Validate a graph request without allocating it: (expression, x, y, grid).
+
+    Raises ExpressionError, ValueError (bad range or grid, settings) or
+    BudgetError (over the memory budget or the size limit).
+    """
+    f = _compiled(expr, ("x", "y"))
+    rx, ry = _check_range("x", x), _check_range("y", y)
+    nx, ny = _check_grid(grid)
+    _check_axis("x", rx, nx)
+    _check_axis("y", ry, ny)
+    preflight(settings or RenderSettings(), "graph", (nx, ny), [f])
+    return f, rx, ry, (nx, ny)
+
+
+def check_param(x, y, z, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), settings: RenderSettings | None = None):
+    """Validate a parametric request without allocating it: (expressions, u, v, grid)."""
+    fns = [_compiled(e, ("u", "v")) for e in (x, y, z)]
+    ru, rv = _check_range("u", u), _check_range("v", v)
+    nu, nv = _check_grid(grid)
+    _check_axis("u", ru, nu)
+    _check_axis("v", rv, nv)
+    preflight(settings or RenderSettings(), "param", (nu, nv), fns)
+    return fns, ru, rv, (nu, nv)
+
+
 def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), **options) -> Frame:
-    """Render the graph of z = expr(x, y) over x = (a, b), y = (c, d) on grid = (nx, ny) samples."""
+    """Render the graph of z = expr(x, y) over x = (a, b), y = (c, d) on grid = (nx, ny) samples.
+
+    Everything is validated, and the memory budget checked, before the grid is built.
+    """
     from .sources.function import graph
     settings = settings_from(**options)
+    f, rx, ry, (nx, ny) = check_plot(expr, x, y, grid, settings)
     jit = _warm()
     t = time.perf_counter()
-    mesh = graph(expr, _check_range("x", x), _check_range("y", y), _check_grid(grid))
+    try:
+        mesh = graph(f, rx, ry, (nx, ny))
+    except MeshError:
+        xs, ys = np.linspace(rx[0], rx[1], nx)[None, :], np.linspace(ry[0], ry[1], ny)[:, None]
+        z = f(x=xs, y=ys)
+        raise _nothing_to_draw([np.broadcast_to(xs, z.shape), np.broadcast_to(ys, z.shape), z]) from None
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
@@ -105,9 +240,14 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), *
     """Render the parametric surface (u, v) -> (x, y, z) over u = (a, b), v = (c, d)."""
     from .sources.function import parametric
     settings = settings_from(**options)
+    fns, ru, rv, (nu, nv) = check_param(x, y, z, u, v, grid, settings)
     jit = _warm()
     t = time.perf_counter()
-    mesh = parametric(x, y, z, _check_range("u", u), _check_range("v", v), _check_grid(grid))
+    try:
+        mesh = parametric(*fns, ru, rv, (nu, nv))
+    except MeshError:
+        us, vs = np.linspace(ru[0], ru[1], nu)[None, :], np.linspace(rv[0], rv[1], nv)[:, None]
+        raise _nothing_to_draw([fn(u=us, v=vs) for fn in fns]) from None
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
@@ -120,6 +260,7 @@ def load(path, up: str = "auto") -> Mesh:
 def render_file(path, up: str = "auto", **options) -> Frame:
     """Render a mesh file (any format :func:`load` reads)."""
     settings = settings_from(**options)
+    preflight(settings)
     jit = _warm()
     t = time.perf_counter()
     mesh = load(path, up)
@@ -130,30 +271,35 @@ def render_mesh(mesh: Mesh, **options) -> Frame:
     """Render a :class:`~surfcli.mesh.Mesh` (or anything with vertices and faces)."""
     if not isinstance(mesh, Mesh):
         mesh = Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces))
-    return render(mesh, settings_from(**options))
+    settings = settings_from(**options)
+    preflight(settings)
+    return render(mesh, settings)
 
 
 def save(frame: Frame, image=None, depth=None, mesh=None, camera=None) -> dict:
-    """Write a frame's outputs atomically; returns {"write": seconds}.
+    """Write a frame's outputs atomically, all or none; returns {"write": seconds}.
 
     image: png/jpg/bmp/tiff path; depth: .npy of eye depth; mesh: .ply/.obj/.stl/.tri
     of the triangles as rasterized (with the outer side's Gouraud colours);
-    camera: .json of the camera used.
+    camera: .json of the camera used.  Every file is written to a temporary file
+    in its folder first; only when all of them are written are they renamed into
+    place, so a failure leaves every existing file as it was.
     """
     from . import output
     t = time.perf_counter()
-    if image is not None:
-        output.write_image(image, frame.color)
-    if depth is not None:
-        output.write_depth(depth, frame.depth)
-    if mesh is not None:
-        write_mesh(mesh, frame)
-    if camera is not None:
-        output.write_json(camera, frame.camera.to_dict())
+    with output.Staged() as stage:
+        if image is not None:
+            output.write_image(image, frame.color, stage=stage)
+        if depth is not None:
+            output.write_depth(depth, frame.depth, stage=stage)
+        if mesh is not None:
+            write_mesh(mesh, frame, stage=stage)
+        if camera is not None:
+            output.write_json(camera, frame.camera.to_dict(), stage=stage)
     return {"write": time.perf_counter() - t}
 
 
-def write_mesh(path, frame: Frame) -> None:
+def write_mesh(path, frame: Frame, stage=None) -> None:
     """The frame's triangles in world space, unused vertices dropped, colours if Gouraud."""
     from . import output
     from .colors import to_uint8
@@ -163,7 +309,7 @@ def write_mesh(path, frame: Frame) -> None:
     remap[used] = np.arange(len(used))
     faces = remap[m.faces].astype(np.int32)
     colors = None if frame.vertex_colors is None else to_uint8(frame.vertex_colors[used])
-    output.write_mesh(path, m.vertices[used], faces, colors)
+    output.write_mesh(path, m.vertices[used], faces, colors, stage=stage)
 
 
 def read_camera(path, max_pixels: int | None = None) -> Camera:
@@ -171,7 +317,7 @@ def read_camera(path, max_pixels: int | None = None) -> Camera:
     from .camera import CameraError
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         raise CameraError(f"{p}: not a text file") from None
     except OSError as exc:

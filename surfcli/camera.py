@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,33 +102,40 @@ class Camera:
         missing = [k for k in ("width", "height", "view", "projection") if k not in data]
         if missing:
             raise CameraError(f"missing key{'s' if len(missing) > 1 else ''}: {', '.join(missing)}")
+        from .raster import MAX_SIDE
         size = []
         for key in ("width", "height"):
             v = data[key]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or not math.isfinite(v):
+            if (isinstance(v, bool) or not isinstance(v, (int, float))
+                    or (isinstance(v, float) and not (math.isfinite(v) and v.is_integer()))):
                 raise CameraError(f"{key} must be a whole number, got {v!r}")
             if v < 1:
                 raise CameraError(f"{key} must be at least 1, got {v!r}")
+            if v > MAX_SIDE:
+                raise CameraError(f"{key} {int(v)} is over the limit of {MAX_SIDE} pixels")
             size.append(int(v))
         if max_pixels is not None and size[0] * size[1] > max_pixels:
-            raise CameraError(f"image size {size[0]}x{size[1]} exceeds the budget of {max_pixels} pixels")
-        mats = []
-        for key in ("view", "projection"):
-            try:
-                m = np.array(data[key], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise CameraError(f"{key} must be a 4x4 array of numbers") from None
-            if m.shape != (4, 4):
-                raise CameraError(f"{key} must be 4x4, got shape {'x'.join(map(str, m.shape)) or 'scalar'}")
-            if not np.isfinite(m).all():
-                raise CameraError(f"{key} has non-finite entries")
-            if abs(np.linalg.det(m)) < 1e-300 or np.linalg.cond(m) > 1e15:
-                raise CameraError(f"{key} is singular")
-            mats.append(m)
-        return cls(size[0], size[1], mats[0], mats[1])
+            raise CameraError(f"image size {size[0]}x{size[1]} ({size[0] * size[1]} pixels) exceeds the "
+                              f"memory budget ({max_pixels} pixels at most; raise it with --max-memory)")
+        view = _matrix(data["view"], "view")
+        projection = _matrix(data["projection"], "projection")
+        # a world -> eye matrix is affine: last row (0, 0, 0, w), w != 0, and an invertible 3x3 part
+        w = view[3, 3]
+        if view[3, 0] != 0 or view[3, 1] != 0 or view[3, 2] != 0 or w == 0:
+            raise CameraError("view must be a world -> eye transform with last row (0, 0, 0, 1)")
+        if w != 1:
+            view = view / w
+        if not np.isfinite(view).all() or not _invertible(view[:3, :3]):
+            raise CameraError("view's 3x3 part is singular")
+        # a projection matters only up to scale: bring a tiny or huge one near 1, exactly
+        scale = float(np.abs(projection).max())
+        if not 2.0 ** -64 <= scale <= 2.0 ** 64:
+            projection = np.ldexp(projection, -int(np.round(np.log2(scale))))
+        return cls(size[0], size[1], view, projection)
 
     @classmethod
     def from_json(cls, text: str, max_pixels: int | None = None) -> "Camera":
+        text = text.removeprefix("\ufeff")
         try:
             data = json.loads(text)
         except (ValueError, RecursionError) as exc:
@@ -135,13 +143,59 @@ class Camera:
         return cls.from_dict(data, max_pixels)
 
 
+def _matrix(value, key: str) -> np.ndarray:
+    """A finite, invertible 4x4 float64 matrix from JSON data, else CameraError."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)) or not all(isinstance(row, (list, tuple)) for row in value):
+        raise CameraError(f"{key} must be a 4x4 array of numbers (a list of 4 rows)")
+    if len(value) != 4 or any(len(row) != 4 for row in value):
+        shape = f"{len(value)} rows of " + "/".join(sorted({str(len(r)) for r in value})) if value else "empty"
+        raise CameraError(f"{key} must be 4x4, got {shape}")
+    for row in value:
+        for x in row:
+            if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+                raise CameraError(f"{key} must be a 4x4 array of numbers, got {x!r}")
+    try:
+        m = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise CameraError(f"{key} must be a 4x4 array of numbers") from None
+    if not np.isfinite(m).all():
+        raise CameraError(f"{key} has non-finite entries")
+    if not np.abs(m).max() > 0:
+        raise CameraError(f"{key} is singular (all zero)")
+    if not _invertible(m):
+        raise CameraError(f"{key} is singular (or too close to it to invert)")
+    return m
+
+
+def _invertible(m: np.ndarray) -> bool:
+    """Whether a square matrix is safely invertible, judged scale-free (singular values)."""
+    scale = float(np.abs(m).max())
+    if not (scale > 0 and math.isfinite(scale)):
+        return False
+    with np.errstate(all="ignore"):
+        sv = np.linalg.svd(m / scale, compute_uv=False)
+    return bool(np.isfinite(sv).all() and sv[-1] > 1e-12 * sv[0])
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """v / |v|, also where |v|^2 would overflow or underflow (then scaled first)."""
+    with np.errstate(over="ignore", under="ignore"):
+        n = float(np.linalg.norm(v))
+    if not (1e-150 < n < 1e150):
+        m = float(np.abs(v).max())
+        if m > 0 and math.isfinite(m):
+            v = v / m
+            n = float(np.linalg.norm(v))
+    return v / n
+
+
 def look_at(eye, target, up) -> np.ndarray:
     """(4, 4) float64 world -> eye matrix for an eye at `eye` looking at `target`."""
     eye = np.asarray(eye, dtype=np.float64)
-    f = np.asarray(target, dtype=np.float64) - eye
-    f /= np.linalg.norm(f)
-    s = np.cross(f, up)
-    s /= np.linalg.norm(s)
+    f = _unit(np.asarray(target, dtype=np.float64) - eye)
+    s = _unit(np.cross(f, up))
     u = np.cross(s, f)
     m = np.eye(4)
     m[0, :3] = s
@@ -171,6 +225,10 @@ def _perspective_window(sx, sy, cx, cy, near, far):
     m[1, 2] = sy * cy
     m[2, 2] = -(far + near) / (far - near)
     m[2, 3] = -2.0 * far * near / (far - near)
+    if not (math.isfinite(m[2, 2]) and math.isfinite(m[2, 3])):     # huge depths: no overflowing products
+        span = far - near
+        m[2, 2] = -(far / span + near / span)
+        m[2, 3] = -2.0 * near * (far / span)
     m[3, 2] = -1.0
     return m
 
@@ -184,6 +242,9 @@ def _ortho_window(sx, sy, cx, cy, near, far):
     m[1, 3] = -sy * cy
     m[2, 2] = -2.0 / (far - near)
     m[2, 3] = -(far + near) / (far - near)
+    if not math.isfinite(m[2, 3]):
+        span = far - near
+        m[2, 3] = -(far / span + near / span)
     m[3, 3] = 1.0
     return m
 
@@ -235,13 +296,27 @@ def frame(points: np.ndarray, width: int, height: int, azimuth: float = DEFAULT_
     pts = np.ascontiguousarray(points, dtype=np.float64)
     used = np.ones(len(pts), dtype=np.uint8) if used is None else np.ascontiguousarray(used, dtype=np.uint8)
     lo, hi, radius = bounds(pts, used)
-    center = 0.5 * (lo + hi)
+    center = 0.5 * lo + 0.5 * hi                  # (lo + hi) / 2 could overflow
+    scale = float(max(np.abs(lo).max(), np.abs(hi).max()))
+    half = 0.5 * hi - 0.5 * lo
+    big = float(np.abs(half).max())
+    half_diagonal = big * float(np.linalg.norm(half / big)) if big > 0 else 0.0
+    if half_diagonal > 0 and not (0 < radius <= half_diagonal * (1 + 1e-9)):
+        radius = half_diagonal                    # the kernel's centre overflowed: use the box
     if radius == 0.0:
-        radius = max(1.0, float(np.abs(center).max()) * 1e-6)
+        radius = max(1.0, scale * 1e-6)
+    elif radius < 16 * float(np.spacing(scale)):
+        raise CameraError(f"cannot frame the object: it is {2 * radius:.3g} across at coordinates up to "
+                          f"{scale:.3g}, too small for double precision to place a camera there "
+                          "(move it nearer the origin)")
     direction, up = orbit_basis(azimuth, elevation)
     half_fov = math.radians(fov) / 2
     distance = radius / math.sin(half_fov) if not ortho else 3.0 * radius
-    eye = center + direction * distance
+    with np.errstate(over="ignore", invalid="ignore"):
+        eye = center + direction * distance
+    if not (math.isfinite(distance) and np.isfinite(eye).all()):
+        raise CameraError(f"cannot frame the object: it is {2 * radius:.3g} across, too large to place a "
+                          "camera around it in double precision")
     view = look_at(eye, center, up)
     ext = np.empty(6)
     registry.get()._view_extents(pts, used, view, bool(ortho), ext)
@@ -265,4 +340,11 @@ def frame(points: np.ndarray, width: int, height: int, azimuth: float = DEFAULT_
     else:
         near = max(near, 1e-3 * dmin)
         proj = _perspective_window(1.0 / half_w, 1.0 / half_h, cx, cy, near, far)
+        if not 2.0 ** -64 <= distance <= 2.0 ** 64:
+            # clip w is the eye depth: keep clip coordinates near 1 for a tiny or huge object
+            # (an exact power-of-two scale of a homogeneous matrix: the same projection)
+            proj = np.ldexp(proj, -int(round(math.log2(distance))))
+    if not (np.isfinite(view).all() and np.isfinite(proj).all()):
+        raise CameraError(f"cannot frame the object: it is {2 * radius:.3g} across at coordinates up to "
+                          f"{scale:.3g}, beyond what double precision can frame")
     return Camera(int(width), int(height), view, proj)

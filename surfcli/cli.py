@@ -10,14 +10,18 @@ shows the traceback of an unexpected error instead.
 from __future__ import annotations
 
 import math
+import os
+import re
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import click
 from click.core import ParameterSource
 
 from . import __version__
+from .workers import MAX_THREADS
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
@@ -41,14 +45,52 @@ class SizeType(click.ParamType):
         return w, h
 
 
-class GridType(SizeType):
+class GridType(click.ParamType):
     name = "NxM"
 
     def convert(self, value, param, ctx):
-        n, m = super().convert(value, param, ctx)
+        if isinstance(value, tuple):
+            return value
+        from .api import MAX_GRID_POINTS, parse_size
+        try:
+            n, m = parse_size(value)
+        except ValueError:
+            self.fail(f"expected sample counts NxM such as 150x150, got {value!r}", param, ctx)
         if n < 2 or m < 2:
             self.fail(f"a grid needs at least 2 samples each way, got {value!r}", param, ctx)
+        if n * m > MAX_GRID_POINTS:
+            from .api import estimate_grid_bytes, format_bytes
+            from .render import estimate_render_bytes
+            need = max(estimate_grid_bytes("graph", (n, m)),
+                       estimate_render_bytes(1, 1, 1, n * m, 2 * (n - 1) * (m - 1)))
+            self.fail(f"a {n}x{m} grid has {n * m} samples (about {format_bytes(need)} of buffers), over "
+                      f"the limit of {MAX_GRID_POINTS} samples", param, ctx)
         return n, m
+
+
+class FloatType(click.ParamType):
+    """A finite float, optionally inside (low, high) (open bounds)."""
+    name = "FLOAT"
+
+    def __init__(self, low=None, high=None):
+        self.low, self.high = low, high
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float) and math.isfinite(value):
+            x = value
+        else:
+            try:
+                x = float(value)
+            except (TypeError, ValueError, OverflowError):
+                self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(x):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        if self.low is not None and not x > self.low:
+            bound = f"between {self.low:g} and {self.high:g}" if self.high is not None else f"above {self.low:g}"
+            self.fail(f"{value!r} must be {bound}", param, ctx)
+        if self.high is not None and not x < self.high:
+            self.fail(f"{value!r} must be between {self.low:g} and {self.high:g}", param, ctx)
+        return x
 
 
 class RangeType(click.ParamType):
@@ -66,6 +108,8 @@ class RangeType(click.ParamType):
             self.fail(f"the range {value!r} is not finite ({a}:{b})", param, ctx)
         if a == b:
             self.fail(f"the range {value!r} is empty", param, ctx)
+        if not math.isfinite(b - a):
+            self.fail(f"the range {value!r} is too wide (its length overflows double precision)", param, ctx)
         return a, b
 
 
@@ -130,6 +174,9 @@ def _expr_message(exc) -> str:
 # ---------------------------------------------------------------------------
 # commands that accept expressions beginning with '-'
 
+_LONG_OPTION = re.compile(r"--[A-Za-z][A-Za-z0-9_-]*(=|$)")     # what can only be an option
+
+
 class ExprCommand(click.Command):
     """A command whose positional arguments may start with '-' (``plot "-x^2-y^2"``).
 
@@ -161,7 +208,7 @@ class ExprCommand(click.Command):
                 options.append(tok)          # a short option with its value attached: -oout.png
                 i += 1
                 continue
-            if tok.startswith("--") and len(tok) > 2:
+            if _LONG_OPTION.match(tok):
                 options.append(tok)          # unknown long option: let click report it
                 i += 1
                 continue
@@ -193,15 +240,15 @@ def _render_options(fn, default_output):
                      show_default=True, help="Gouraud (smooth, per vertex), flat (per triangle) or none (unlit)."),
         click.option("--aa", type=click.IntRange(min=1), default=3, show_default=True,
                      help="N x N supersampling; 1 = one sample at each pixel centre."),
-        click.option("--azimuth", type=float, default=-60.0, show_default=True,
+        click.option("--azimuth", type=FloatType(), default=-60.0, show_default=True,
                      help="Camera angle around the vertical axis, degrees (as matplotlib's view_init)."),
-        click.option("--elevation", type=float, default=30.0, show_default=True,
+        click.option("--elevation", type=FloatType(), default=30.0, show_default=True,
                      help="Camera angle above the horizontal plane, degrees."),
-        click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=30.0,
-                     show_default=True, help="Vertical field of view, degrees (perspective)."),
+        click.option("--fov", type=FloatType(0, 180), default=30.0,
+                     show_default=True, help="Vertical field of view, degrees, between 0 and 180 (perspective)."),
         click.option("--ortho", is_flag=True, help="Orthographic instead of perspective projection."),
-        click.option("--zoom", type=click.FloatRange(0, min_open=True), default=1.0, show_default=True,
-                     help="Enlarge (>1) or shrink (<1) the framed picture."),
+        click.option("--zoom", type=FloatType(0), default=1.0, show_default=True,
+                     help="Enlarge (>1) or shrink (0 < zoom < 1) the framed picture."),
         click.option("--camera", "camera_in", type=click.Path(exists=True, dir_okay=False), default=None,
                      help="Read the camera (and image size) from a JSON file."),
         click.option("--camera-out", type=click.Path(dir_okay=False), default=None,
@@ -224,7 +271,7 @@ def _render_options(fn, default_output):
         click.option("--mesh-out", type=click.Path(dir_okay=False), default=None,
                      help="Write the rasterized triangles (.ply .obj .stl .tri), with Gouraud colours."),
         click.option("--timings", is_flag=True, help="Print 'stage: seconds' lines on stderr."),
-        click.option("--threads", type=click.IntRange(min=1), default=None,
+        click.option("--threads", type=click.IntRange(1, MAX_THREADS), default=None,
                      help="Threads to use.  [default: every core, or $SURFCLI_THREADS]"),
         click.option("--max-memory", type=BytesType(), default=None,
                      help="Memory budget for buffers, e.g. 8G.  [default: 4G, or $SURFCLI_MAX_MEMORY]"),
@@ -249,10 +296,47 @@ def _known_errors():
     return (CameraError, MeshError, OutputError, BudgetError, ExpressionError, MemoryError)
 
 
-def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=()):
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one existing file (also through links)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _environment(opts: dict) -> None:
+    """$SURFCLI_MAX_MEMORY and $SURFCLI_THREADS, validated like the options they stand for."""
+    from .render import parse_bytes
+    if opts.get("max_memory") is None:
+        env = os.environ.get("SURFCLI_MAX_MEMORY", "").strip()
+        if env:
+            try:
+                opts["max_memory"] = parse_bytes(env)
+            except ValueError as exc:
+                raise click.UsageError(f"invalid SURFCLI_MAX_MEMORY: {exc}") from None
+    if opts.get("threads") is None:
+        env = os.environ.get("SURFCLI_THREADS", "").strip()
+        if env:
+            try:
+                n = int(env)
+            except ValueError:
+                raise click.UsageError(f"invalid SURFCLI_THREADS: {env!r} is not a whole number") from None
+            if not 1 <= n <= MAX_THREADS:
+                raise click.UsageError(f"invalid SURFCLI_THREADS: {n} is not in the range 1..{MAX_THREADS}")
+            opts["threads"] = n
+
+
+def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(), check=None):
+    """Validate every option and path, render with make_frame(settings), write the outputs.
+
+    check(settings), if given, validates the source's request (ranges, grid,
+    budget) before anything is allocated; its ValueError is a usage error.
+    """
     from . import api
     from .output import check_output_path
+    from .render import BudgetError
 
+    _environment(opts)
     if opts["camera_in"]:
         clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS
                  if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE]
@@ -260,11 +344,12 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=())
             raise click.UsageError(f"--camera sets the view and image size; it cannot be combined with "
                                    f"{', '.join(clash)}")
     outputs = {
-        "image": (opts["output"] or default_output, "image", "--output"),
+        "image": (default_output if opts["output"] is None else opts["output"], "image", "--output"),
         "depth": (opts["depth_out"], "depth", "--depth-out"),
         "mesh": (opts["mesh_out"], "mesh", "--mesh-out"),
         "camera": (opts["camera_out"], "json", "--camera-out"),
     }
+    inputs = [Path(p) for p in inputs] + ([Path(opts["camera_in"])] if opts["camera_in"] else [])
     paths = {}
     for key, (path, kind_name, option) in outputs.items():
         if path is None:
@@ -274,16 +359,15 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=())
         except ValueError as exc:
             raise click.BadParameter(str(exc), param_hint=option) from None
         for src in inputs:
-            if p.exists() and Path(src).exists() and p.resolve() == Path(src).resolve():
-                raise click.BadParameter(f"{path}: would overwrite the input file", param_hint=option)
+            if _same_file(p, src) or p.resolve() == src.resolve():
+                raise click.BadParameter(f"{path}: would overwrite the input file {src}", param_hint=option)
         paths[key] = p
-    seen = {}
+    seen: dict[Path, str] = {}
     for key, p in paths.items():
-        r = p.resolve()
-        if r in seen:
-            raise click.UsageError(f"{outputs[seen[r]][2]} and {outputs[key][2]} name the same file {p}")
-        seen[r] = key
-
+        twin = next((k for q, k in seen.items() if q == p.resolve() or _same_file(p, q)), None)
+        if twin:
+            raise click.UsageError(f"{outputs[twin][2]} and {outputs[key][2]} name the same file {p}")
+        seen[p.resolve()] = key
     t0 = time.perf_counter()
     settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
                     elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
@@ -294,6 +378,20 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=())
         from .render import memory_budget, RenderSettings
         budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
         settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=budget // 16)
+    try:
+        rs = api.settings_from(**settings)
+        if check is not None:
+            check(rs)
+        else:
+            api.preflight(rs)
+    except BudgetError as exc:
+        if opts["camera_in"]:       # the size comes from the camera file: not a usage error
+            raise SurfcliError(f"{opts['camera_in']}: {exc}") from None
+        raise click.UsageError(f"{_size_options(ctx)}: {exc}") from None
+    except _known_errors():
+        raise
+    except ValueError as exc:       # an option value the library refuses
+        raise click.UsageError(str(exc)) from None
     frame = make_frame(settings)
     writes = api.save(frame, image=paths.get("image"), depth=paths.get("depth"),
                       mesh=paths.get("mesh"), camera=paths.get("camera"))
@@ -303,24 +401,65 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=())
             click.echo(f"{name}: {seconds:.6f}", err=True)
 
 
+def _size_options(ctx) -> str:
+    """The options that set the buffers' size, as given: '--size 100000x100000 --aa 1 --grid 8x8'."""
+    parts = []
+    for name in ("size", "aa", "grid"):
+        if name in ctx.params:
+            value = ctx.params[name]
+            shown = "x".join(map(str, value)) if isinstance(value, tuple) else str(value)
+            parts.append(f"--{name} {shown}")
+    return " ".join(parts)
+
+
+def _one_line_usage(exc: click.UsageError) -> click.UsageError:
+    """The same usage error, shown as one 'Error: ...' line (no usage banner)."""
+    new = click.UsageError(exc.format_message(), ctx=None)
+    new.exit_code = exc.exit_code
+    return new
+
+
+def _wants_debug(ctx) -> bool:
+    return bool(ctx.meta.get("surfcli.debug")) or "--debug" in sys.argv[1:]
+
+
 class Group(click.Group):
-    """Turns known failures into one-line errors (exit 1), unexpected ones too unless --debug."""
+    """Turns known failures into one-line errors (exit 1), unexpected ones too unless --debug.
+
+    Usage errors (exit 2) are shown as one line without the usage banner, and
+    Python warnings are silenced (numpy's overflow warnings are expected on
+    hostile input) unless --debug is given.
+    """
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except click.UsageError as exc:
+            raise _one_line_usage(exc) from None
 
     def invoke(self, ctx):
+        args = [*getattr(ctx, "_protected_args", []), *ctx.args]
+        debug = "--debug" in args
         try:
-            return super().invoke(ctx)
+            with warnings.catch_warnings():
+                if not debug:
+                    warnings.simplefilter("ignore")
+                return super().invoke(ctx)
+        except click.UsageError as exc:
+            raise _one_line_usage(exc) from None
         except (click.ClickException, click.exceptions.Exit, click.Abort):
             raise
         except KeyboardInterrupt:
             raise click.Abort() from None
         except _known_errors() as exc:
-            if "--debug" in sys.argv or ctx.meta.get("surfcli.debug"):
+            if debug or _wants_debug(ctx):
                 raise
             raise SurfcliError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
         except Exception as exc:  # noqa: BLE001 - the last line of defence against tracebacks
-            if "--debug" in sys.argv or ctx.meta.get("surfcli.debug"):
+            if debug or _wants_debug(ctx):
                 raise
-            raise SurfcliError(f"internal error: {type(exc).__name__}: {exc} (run with --debug for details)") from None
+            text = " ".join(str(exc).split())[:300]
+            raise SurfcliError(f"internal error: {type(exc).__name__}: {text} (run with --debug for details)") from None
 
 
 @click.group(cls=Group, context_settings=CONTEXT)
@@ -335,6 +474,16 @@ def cli():
 
     Run 'surfcli COMMAND --help' for the options of each command.
     """
+
+
+def _check_axes(*axes):
+    """Each (option, range, samples): neighbouring samples must differ."""
+    from .api import _check_axis
+    for option, rng, count in axes:
+        try:
+            _check_axis(option.lstrip("-"), rng, count)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint=option) from None
 
 
 def _debug(ctx, opts):
@@ -365,7 +514,13 @@ def plot(ctx, expr, x_range, y_range, grid, **opts):
     """Render the graph of z = EXPR(x, y)."""
     from . import api
     _debug(ctx, opts)
-    _run(ctx, "plot", "plot.png", lambda s: api.plot(expr, x=x_range, y=y_range, grid=grid, **s), opts)
+
+    def check(settings):
+        _check_axes(("--x", x_range, grid[0]), ("--y", y_range, grid[1]))
+        api.check_plot(expr, x_range, y_range, grid, settings)
+
+    _run(ctx, "plot", "plot.png", lambda s: api.plot(expr, x=x_range, y=y_range, grid=grid, **s), opts,
+         check=check)
 
 
 PARAM_EPILOG = """\b
@@ -391,8 +546,14 @@ def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
     """Render the parametric surface (u, v) -> (XEXPR, YEXPR, ZEXPR)."""
     from . import api
     _debug(ctx, opts)
+
+    def check(settings):
+        _check_axes(("--u", u_range, grid[0]), ("--v", v_range, grid[1]))
+        api.check_param(x_expr, y_expr, z_expr, u_range, v_range, grid, settings)
+
     _run(ctx, "param", "param.png",
-         lambda s: api.param(x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid, **s), opts)
+         lambda s: api.param(x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid, **s), opts,
+         check=check)
 
 
 RENDER_EPILOG = """\b

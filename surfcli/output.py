@@ -108,8 +108,76 @@ def _new_file_mode(p: Path) -> int:
     return 0o666 & ~mask
 
 
-def _atomic_write(p: Path, write: Callable[[BinaryIO], None]) -> None:
-    """Run ``write(file)`` on a temp file next to ``p``, then move it into place."""
+class Staged:
+    """A set of writes that land together: ``with Staged() as stage: write_image(..., stage=stage)``.
+
+    Each ``write_*`` given ``stage`` writes and fsyncs its temporary file but
+    does not rename it; leaving the block renames every file into place, or,
+    if the block raised (a failed render, encoder or disk, Ctrl-C), deletes
+    every temporary file, so a run that fails changes none of its outputs.
+    """
+
+    def __init__(self):
+        self._moves: list[tuple[str, Path]] = []
+
+    def add(self, tmp: str, dest: Path) -> None:
+        self._moves.append((tmp, dest))
+
+    def commit(self) -> None:
+        moves, self._moves = self._moves, []
+        try:
+            while moves:
+                tmp, dest = moves[0]
+                try:
+                    os.replace(tmp, dest)
+                except OSError as exc:
+                    raise OutputError(f"{dest}: cannot write ({exc.strerror or exc})") from None
+                moves.pop(0)
+                _sync_folder(dest)
+        finally:
+            for tmp, _ in moves:
+                _unlink(tmp)
+
+    def abort(self) -> None:
+        moves, self._moves = self._moves, []
+        for tmp, _ in moves:
+            _unlink(tmp)
+
+    def __enter__(self) -> "Staged":
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is None:
+            self.commit()
+        else:
+            self.abort()
+
+
+def _unlink(path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _sync_folder(p: Path) -> None:
+    """Make a rename in p's folder durable; not all systems allow fsync on a folder."""
+    folder = p.parent if str(p.parent) else Path(".")
+    try:
+        dfd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+
+
+def _atomic_write(p: Path, write: Callable[[BinaryIO], None], stage: Staged | None = None) -> None:
+    """Run ``write(file)`` on a temp file next to ``p``, then move it into place.
+
+    With ``stage``, the finished temp file is handed to it instead of renamed.
+    """
     name = str(p)
     folder = p.parent if str(p.parent) else Path(".")
     try:
@@ -122,31 +190,24 @@ def _atomic_write(p: Path, write: Callable[[BinaryIO], None]) -> None:
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, _new_file_mode(p))
+        if stage is not None:
+            stage.add(tmp, p)
+            return
         os.replace(tmp, p)
     except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        _unlink(tmp)
         if isinstance(exc, OutputError) or not isinstance(exc, Exception):
             raise
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         reason = " ".join(reason.split()) or type(exc).__name__
         raise OutputError(f"{name}: cannot write ({reason})") from exc
-    try:        # make the rename durable; not all systems allow fsync on a folder
-        dfd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
+    _sync_folder(p)
 
 
 # --------------------------------------------------------------------------
 # images, depth, JSON
 
-def write_image(path, rgb: np.ndarray) -> None:
+def write_image(path, rgb: np.ndarray, stage: Staged | None = None) -> None:
     """Write (H, W, 3) uint8 RGB (or (H, W, 4) RGBA) to an image file.
 
     The format follows the extension: PNG, BMP, TIFF and WebP (written
@@ -176,17 +237,17 @@ def write_image(path, rgb: np.ndarray) -> None:
 
         iio.imwrite(f, arr, plugin="pillow", extension=ext, **options)
 
-    _atomic_write(p, write)
+    _atomic_write(p, write, stage)
 
 
-def write_depth(path, depth: np.ndarray) -> None:
+def write_depth(path, depth: np.ndarray, stage: Staged | None = None) -> None:
     """Write an (H, W) depth map as float32 to a .npy file."""
     p = check_output_path(path, ("depth",))
     arr = np.asarray(depth)
     if arr.ndim != 2 or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise OutputError(f"{p}: depth must be a real (H, W) array, got {arr.dtype} {arr.shape}")
     arr = np.ascontiguousarray(arr, dtype=np.float32)
-    _atomic_write(p, lambda f: np.save(f, arr, allow_pickle=False))
+    _atomic_write(p, lambda f: np.save(f, arr, allow_pickle=False), stage)
 
 
 def _jsonable(obj):
@@ -211,7 +272,7 @@ def _jsonable(obj):
     raise TypeError(f"cannot store a {type(obj).__name__} in JSON")
 
 
-def write_json(path, obj) -> None:
+def write_json(path, obj, stage: Staged | None = None) -> None:
     """Write ``obj`` (dicts, lists, numbers, strings, numpy values) as indented UTF-8 JSON."""
     p = check_output_path(path, ("json",))
     try:
@@ -219,13 +280,14 @@ def write_json(path, obj) -> None:
     except (TypeError, ValueError, RecursionError) as exc:
         raise OutputError(f"{p}: cannot encode as JSON ({exc})") from None
     data = text.encode("utf-8")
-    _atomic_write(p, lambda f: f.write(data))
+    _atomic_write(p, lambda f: f.write(data), stage)
 
 
 # --------------------------------------------------------------------------
 # meshes
 
-def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None) -> None:
+def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None,
+               stage: Staged | None = None) -> None:
     """Write a triangle mesh; the format follows the extension.
 
     vertices (n, 3) float64 world space; faces (m, 3) int, 0-based,
@@ -260,7 +322,7 @@ def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray
     if ext == ".stl" and len(f) >= 2 ** 32:
         raise OutputError(f"{p}: too many triangles for a binary STL file")
     writer = {".ply": _write_ply, ".obj": _write_obj, ".stl": _write_stl, ".tri": _write_tri}[ext]
-    _atomic_write(p, lambda out: writer(out, v, f, c))
+    _atomic_write(p, lambda out: writer(out, v, f, c), stage)
 
 
 def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None) -> None:

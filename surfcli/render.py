@@ -131,17 +131,19 @@ def check_budget(width, height, aa, n_vertices, n_faces, settings: RenderSetting
     budget = memory_budget(settings)
     if need > budget:
         raise BudgetError(
-            f"this render needs about {_fmt_bytes(need)} of buffers ({width}x{height} pixels, "
-            f"aa {aa}, {n_faces} triangles), over the budget of {_fmt_bytes(budget)}; "
+            f"this render needs about {format_bytes(need)} of buffers ({width}x{height} pixels, "
+            f"aa {aa}, {n_faces} triangles), over the budget of {format_bytes(budget)}; "
             "raise it with --max-memory or SURFCLI_MAX_MEMORY")
 
 
-def _fmt_bytes(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"):
-        if n < 1024 or unit == "EiB":
+def format_bytes(n: float) -> str:
+    """1536 -> '1.5 KiB'; huge counts stay readable ('1.2e+27 EiB')."""
+    n = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024:
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
         n /= 1024
-    return f"{n} B"
+    return f"{n:.1f} EiB" if n < 1e6 else f"{n:.3g} EiB"
 
 
 def used_mask(mesh: Mesh) -> np.ndarray:
@@ -156,7 +158,7 @@ def bounding_sphere(points: np.ndarray, used: np.ndarray | None = None) -> tuple
     """(centre (3,) float64, radius) of the (used) finite rows of points (k, 3): bbox centre."""
     from .camera import bounds
     lo, hi, r = bounds(points, used)
-    return 0.5 * (lo + hi), (r if r > 0 else 1.0)
+    return 0.5 * lo + 0.5 * hi, (r if r > 0 else 1.0)
 
 
 def _base_colors(mesh: Mesh, settings: RenderSettings):

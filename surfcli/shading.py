@@ -289,10 +289,11 @@ def parse_light(text: str) -> Light:
             values[key] = space
         elif key == "dir":
             vec = np.array(_parse_vec3(text, item, raw), dtype=np.float64)
-            length = float(np.linalg.norm(vec))
-            if not (length > 0 and math.isfinite(length)):
+            big = float(np.abs(vec).max())
+            if not (big > 0):
                 raise _fail(text, item, "dir is a zero direction; give a nonzero X,Y,Z toward the light")
-            values[key] = tuple(float(c) for c in vec / length)
+            vec = vec / big                 # scaled first: 1e308,1e308,1e308 is a fine direction
+            values[key] = tuple(float(c) for c in vec / float(np.linalg.norm(vec)))
         else:  # pos, at
             values[key] = _parse_vec3(text, item, raw)
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 
+MAX_THREADS = 1024         # more would only cost thread start-up: the work is split at most this fine
+
 
 def thread_count(threads: int | None = None) -> int:
     """Threads to use: the argument, else $SURFCLI_THREADS, else the usable cores."""
@@ -27,7 +29,7 @@ def thread_count(threads: int | None = None) -> int:
             threads = os.cpu_count() or 1
     if threads < 1:
         raise ValueError(f"the thread count must be at least 1, got {threads}")
-    return int(threads)
+    return min(int(threads), MAX_THREADS)
 
 
 def chunks(n: int, parts: int) -> list[tuple[int, int]]:

@@ -544,7 +544,7 @@ def test_threads(runner, tmp_path):
 
 def test_max_memory(runner, tmp_path):
     res = run(runner, "plot", EXPR, *GRID, *SMALL, "--max-memory", "1K", "-o", tmp_path / "m.png", ok=False)
-    assert res.exit_code == 1
+    assert res.exit_code == 2          # sizes over the budget are usage errors (issue 4)
     line = one_line_error(res)
     assert re.search(r"\d+(\.\d+)? ?(B|KiB|MiB|GiB|KB|MB|GB|bytes)", line), line      # the estimate
     assert "budget" in line.lower() or "memory" in line.lower()

@@ -168,9 +168,9 @@ def _bounds(points, used, out):
         hi0 = max(hi0, x)
         hi1 = max(hi1, y)
         hi2 = max(hi2, z)
-    c0 = 0.5 * (lo0 + hi0)
-    c1 = 0.5 * (lo1 + hi1)
-    c2 = 0.5 * (lo2 + hi2)
+    c0 = 0.5 * lo0 + 0.5 * hi0       # (halves first: no overflow near the float limit)
+    c1 = 0.5 * lo1 + 0.5 * hi1
+    c2 = 0.5 * lo2 + 0.5 * hi2
     r2 = 0.0                 # the largest distance so far
     for v in range(points.shape[0]):
         x = points[v, 0]

@@ -4,7 +4,9 @@ This module owns the small expression language used for ``z = f(x, y)``
 graphs, parametric surfaces and numeric command-line options (ranges such as
 ``0:2*pi``).  The language has
 
-* names: the caller's variables, the constants ``pi`` and ``e``;
+* names: the caller's variables, the constants ``pi`` and ``e``, and ``nan``
+  and ``inf`` (so that "undefined everywhere" can be written, and refused by
+  the caller as nothing to draw);
 * numbers: int and float literals (``2``, ``.5``, ``1e-3``), all turned into
   float64, so no Python big-int arithmetic ever runs (``9**9**9**9`` is inf);
 * operators ``+ - * / % **`` and ``^`` as a synonym of ``**`` (same
@@ -155,6 +157,8 @@ FUNCTION_NAMES: frozenset[str] = frozenset(_FUNCTIONS)
 _CONSTANTS: MappingProxyType = MappingProxyType({
     "pi": np.float64(np.pi),
     "e": np.float64(np.e),
+    "nan": np.float64(np.nan),
+    "inf": np.float64(np.inf),
 })
 
 CONSTANT_NAMES: frozenset[str] = frozenset(_CONSTANTS)
@@ -216,7 +220,7 @@ class Expression:
         The variables it actually uses (empty for a constant expression).
     """
 
-    __slots__ = ("text", "variables", "names", "_program")
+    __slots__ = ("text", "variables", "names", "_program", "_peak")
 
     def __init__(self, text: str, variables: tuple[str, ...],
                  names: frozenset[str], program: tuple):
@@ -226,6 +230,30 @@ class Expression:
         self.variables = variables
         self.names = names
         self._program = program
+        self._peak = None
+
+    @property
+    def peak_arrays(self) -> int:
+        """Most arrays of the result's size alive at once while evaluating.
+
+        Variables and constants are not copied; every operation makes a new
+        array, and the operands on the value stack stay alive until used.
+        Callers use it to estimate memory before evaluating on a big grid.
+        """
+        if self._peak is None:
+            owned: list[int] = []          # 1 for an array the evaluation made
+            live = peak = 0
+            for opcode, _, n_args in self._program:
+                if opcode != _APPLY:
+                    owned.append(0)
+                    continue
+                peak = max(peak, live + 1)     # the operands and the new result
+                for _ in range(n_args):
+                    live -= owned.pop()
+                owned.append(1)
+                live += 1
+            self._peak = max(peak, 1)
+        return self._peak
 
     def __repr__(self) -> str:
         return f"Expression({self.text!r}, variables={self.variables!r})"
@@ -592,7 +620,7 @@ class _Compiler:
                        f"{', '.join(self.variables)}")
         else:
             message = (f"unknown name '{name}'; no variables are allowed here "
-                       f"(the constants are pi and e)")
+                       f"(the constants are {', '.join(sorted(_CONSTANTS))})")
         raise self.error(message, col)
 
     def check_constant(self, node: ast.Constant) -> None:

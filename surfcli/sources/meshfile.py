@@ -106,7 +106,9 @@ def load_mesh(path, up: str = "auto") -> Mesh:
     if len(mesh_kwargs["faces"]) == 0:
         why = "no triangles to draw"
         if extras.get("dropped_faces"):
-            why += f" (all {extras['dropped_faces']} faces were invalid)"
+            reasons = extras.pop("drop_reasons", {})
+            detail = ", ".join(f"{count} {reason}" for reason, count in reasons.items() if count)
+            why += f" (all {extras['dropped_faces']} faces were invalid" + (f": {detail})" if detail else ")")
         elif extras.get("point_cloud"):
             why += " (the file is a point cloud)"
         else:
@@ -119,6 +121,7 @@ def load_mesh(path, up: str = "auto") -> Mesh:
             mesh_kwargs["normals"] = _y_up_to_z_up(mesh_kwargs["normals"])
     extras["up"] = up_key
     extras.pop("point_cloud", None)
+    extras.pop("drop_reasons", None)
     return Mesh(name=p.name, extras=extras, **mesh_kwargs)
 
 
@@ -436,6 +439,9 @@ def _trimesh_parts(p: Path, ext: str, extras: dict) -> list[_Part]:
         if not dropped:
             raise
         extras["dropped_faces"] = extras.get("dropped_faces", 0) + dropped
+        reasons = extras.setdefault("drop_reasons", {})
+        key = "with vertex indices out of range"
+        reasons[key] = reasons.get(key, 0) + dropped
         loaded = trimesh.load(io.BytesIO(data), file_type="obj", process=False,
                               resolver=trimesh.resolvers.FilePathResolver(str(p)))
 
@@ -468,6 +474,8 @@ def _part_from_trimesh(geom, transform) -> _Part:
     except Exception:
         has_normals = False
     vertices = np.asarray(geom.vertices, dtype=np.float64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise ValueError(f"vertices are not 3-D points (array of shape {vertices.shape})")
     faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
     n = len(vertices)
     normals = None
@@ -602,8 +610,13 @@ def _clean_part(part: _Part, extras: dict) -> None:
             f = f[:, ::-1]      # a mirror flips the winding; restore counter-clockwise
     part.transform = None
 
+    in_range = f
     f = drop_bad_faces(v, f.astype(np.int32, copy=False))
     extras["dropped_faces"] = extras.get("dropped_faces", 0) + (total - len(f))
+    if len(f) == 0 and total:
+        reasons = extras.setdefault("drop_reasons", {})
+        for reason, count in _drop_reasons(v, in_range, total - len(in_range)).items():
+            reasons[reason] = reasons.get(reason, 0) + count
 
     used = np.zeros(n, dtype=bool)
     used[f.ravel()] = True
@@ -627,6 +640,33 @@ def _clean_part(part: _Part, extras: dict) -> None:
             fill = _averaged(part.vertices, part.faces)
             nrm[bad] = fill[bad]
         part.normals = nrm
+
+
+def _drop_reasons(v: np.ndarray, f: np.ndarray, out_of_range: int) -> dict:
+    """Why faces were dropped, for the error message when none is left: {reason: count}.
+
+    f holds the faces whose indices are in range (all of them invalid).
+    The classes follow the renderer's test: finite corners, three distinct
+    indices, and a cross product (P2 - P1) x (P3 - P1) that is finite and
+    not zero in double precision.
+    """
+    reasons = {"with vertex indices out of range": out_of_range}
+    if len(f) == 0:
+        return reasons
+    corners = v[f]                                          # (m, 3, 3)
+    finite = np.isfinite(corners).all(axis=(1, 2))
+    distinct = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    with np.errstate(all="ignore"):
+        cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    ok = finite & distinct
+    big = ok & ~np.isfinite(cross).all(axis=1)
+    reasons["with a NaN or infinite corner"] = int((~finite).sum())
+    reasons["with a repeated corner"] = int((finite & ~distinct).sum())
+    reasons["of zero area (in double precision)"] = int((ok & ~big).sum())
+    if big.any():
+        extent = float(np.abs(corners[big]).max())
+        reasons[f"too large for double precision (coordinates up to {extent:.3g})"] = int(big.sum())
+    return reasons
 
 
 def _averaged(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -618,11 +618,6 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
             e1r = E1 + bias1
             e2r = E2 + bias2
             small = tmax - tmin < 6
-            # reciprocal steps: the span ends are estimated by a multiply and
-            # made exact with integer checks (no division per row)
-            inv_s0 = 1.0 / s0 if s0 != 0 else 0.0
-            inv_s1 = 1.0 / s1 if s1 != 0 else 0.0
-            inv_s2 = 1.0 / s2 if s2 != 0 else 0.0
             if small:
                 # Most triangles of a fine mesh are this narrow and cover a
                 # sample or two, or none: test each sample of the box and,
@@ -713,6 +708,11 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
                 w_dj = 0.0
                 var = var_f
             lbx0 = bx0 - ox
+            # reciprocal steps: the span ends are estimated by a multiply and
+            # made exact with integer checks (no division per row)
+            inv_s0 = 1.0 / s0 if s0 != 0 else 0.0
+            inv_s1 = 1.0 / s1 if s1 != 0 else 0.0
+            inv_s2 = 1.0 / s2 if s2 != 0 else 0.0
             for j in range(ry0, ry1 + 1):
                 dj = j - ry0
                 # span of columns t in [tlo, thi] where all e + t*s >= 0

@@ -118,7 +118,10 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
     bg = np.asarray(background, dtype=np.float32)
     color = np.empty((int(height), int(width), 3), dtype=np.uint8)
-    color[:] = np.clip(np.floor(bg * 255.0 + 0.5), 0, 255).astype(np.uint8)
+    # background everywhere (tiles without triangles are never resolved); one
+    # whole row first: numpy broadcasts a row far faster than a 3-byte pixel
+    row = np.tile(np.clip(np.floor(bg * 255.0 + 0.5), 0, 255).astype(np.uint8), (int(width), 1))
+    color[:] = row
     depth = np.full((int(height), int(width)), np.inf, dtype=np.float32)
     rs = {"face_f": np.ascontiguousarray(face_front if face_front is not None else np.zeros((1, 3)), dtype=np.float32),
           "face_b": np.ascontiguousarray(face_back if face_back is not None else np.zeros((1, 3)), dtype=np.float32),

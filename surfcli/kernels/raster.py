@@ -559,13 +559,14 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
         if local:
             ox = col0
             oy = row0
+            # the varying planes need no clearing: the resolve reads them only
+            # where prim says a triangle was drawn
             for jl in range(row1 - row0):
+                drow = depth[jl]
+                prow = prim[jl]
                 for il in range(col1 - col0):
-                    depth[jl, il] = np.inf
-                    prim[jl, il] = -1
-                for k in range(K):
-                    for il in range(col1 - col0):
-                        vbuf[k, jl, il] = 0.0
+                    drow[il] = np.inf
+                    prow[il] = -1
         for q in range(lo, hi):
             t = bins[q]
             bx0 = tri[t, 4]

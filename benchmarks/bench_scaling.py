@@ -5,10 +5,12 @@
 Triangles: the shared bunny subdivided 0..3 times (16k .. 1M triangles), drawn
 at 1920x1080 with the same framing; pixels: the bunny subdivided twice (261k
 triangles) drawn at 480x270 .. 3840x2160 (aa=1).  For each series the script
-prints the median raster time, the time per triangle (or per million pixels)
-and that cost relative to the first row: a linear stage keeps the relative
-cost near 1 once fixed overheads are amortised.  There is no peer here: the
-question is about surfcli's own growth.
+prints the median raster time, the average time per triangle (or per million
+pixels), and the marginal cost from the previous row (extra time / extra
+triangles or pixels).  Linear growth shows as a marginal cost that stays
+roughly constant while the average falls toward it (fixed per-frame work is
+amortised).  There is no peer here: the question is about surfcli's own
+growth.
 """
 
 from __future__ import annotations
@@ -46,21 +48,22 @@ def main(argv=None):
     from surfcli.mesh import Mesh
 
     print("== triangles: bunny subdivided 0..3 times, 1920x1080 ==")
-    base = None
+    prev = None
     for level in range(4):
         v, f = common.load_mesh(args.mesh, level)
         mesh = Mesh(v, f)
         t, stats = median_raster(surfcli, mesh, (1920, 1080), args.repeats, args.threads)
         per = t / len(f) * 1e9
-        base = base or per
-        print(f"  {len(f):>9,} triangles  raster {t * 1e3:8.1f} ms  {per:6.1f} ns/triangle  "
-              f"relative cost {per / base:5.2f}", flush=True)
+        marginal = "" if prev is None else f"  marginal {(t - prev[0]) / (len(f) - prev[1]) * 1e9:6.1f} ns/triangle"
+        prev = (t, len(f))
+        print(f"  {len(f):>9,} triangles  raster {t * 1e3:8.1f} ms  average {per:7.1f} ns/triangle{marginal}",
+              flush=True)
 
     print("== pixels: bunny subdivided twice, 480x270 .. 3840x2160 ==")
     v, f = common.load_mesh(args.mesh, 2)
     mesh = Mesh(v, f)
     ref = surfcli.render_mesh(mesh, size=(480, 270), aa=1).camera
-    base = None
+    prev = None
     for w, h in ((480, 270), (960, 540), (1920, 1080), (3840, 2160)):
         camera = Camera(w, h, ref.view, ref.projection)      # the same view, more pixels
         times = []
@@ -70,9 +73,10 @@ def main(argv=None):
         t = statistics.median(times)
         covered = int(fr.stats["fragments"])
         per = t / (w * h) * 1e6 * 1e3
-        base = base or per
+        marginal = "" if prev is None else f"  marginal {(t - prev[0]) / (w * h - prev[1]) * 1e9:6.2f} ms/Mpix"
+        prev = (t, w * h)
         print(f"  {w:>4}x{h:<4} {w * h / 1e6:6.2f} Mpix ({covered / 1e6:5.2f} M fragments)  raster "
-              f"{t * 1e3:8.1f} ms  {per:6.2f} ms/Mpix  relative cost {per / base:5.2f}", flush=True)
+              f"{t * 1e3:8.1f} ms  average {per:7.2f} ms/Mpix{marginal}", flush=True)
     return 0
 
 

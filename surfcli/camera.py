@@ -63,10 +63,6 @@ class Camera:
         inv = np.linalg.inv(self.view)
         return inv[:3, 3] / inv[3, 3]
 
-    def scaled(self, factor: int) -> "Camera":
-        """The same camera for an image `factor` times larger each way."""
-        return Camera(self.width * factor, self.height * factor, self.view, self.projection)
-
     def eye_depth(self, ndc_z: np.ndarray) -> np.ndarray:
         """(H, W) float32 NDC depth at pixel centres -> distance along the view axis (-z_eye).
 

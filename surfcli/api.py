@@ -8,7 +8,8 @@
 Every render option of :class:`~surfcli.render.RenderSettings` is accepted as
 a keyword (``size``, ``shade``, ``aa``, ``azimuth``, ``elevation``, ``fov``,
 ``ortho``, ``zoom``, ``camera``, ``lights``, ``color``, ``back_color``,
-``background``, ``cull``, ``threads``, ``max_memory``).  Colours may be given as
+``background``, ``cull``, ``hidden``, ``style``, ``lines``, ``line_color``,
+``line_width``, ``hide_lines``, ``fill``, ``depth_cue``, ``threads``, ``max_memory``).  Colours may be given as
 text (``"steelblue"``, ``"#4682b4"``) or RGB triples in [0, 1]; lights as
 :class:`~surfcli.shading.Light` objects or ``--light`` text.
 """
@@ -36,7 +37,7 @@ def settings_from(**options) -> RenderSettings:
     unknown = sorted(set(options) - set(known))
     if unknown:
         raise TypeError(f"unknown render option{'s' if len(unknown) > 1 else ''}: {', '.join(unknown)}")
-    for key in ("color", "back_color", "background"):
+    for key in ("color", "back_color", "background", "line_color", "fill"):
         value = options.get(key)
         if isinstance(value, str):
             options[key] = tuple(parse_color(value))
@@ -49,6 +50,8 @@ def settings_from(**options) -> RenderSettings:
             raise TypeError("lights must be Light objects or light text")
     if isinstance(options.get("size"), str):
         options["size"] = parse_size(options["size"])
+    if isinstance(options.get("lines"), str):
+        options["lines"] = parse_size(options["lines"])
     camera = options.get("camera")
     if camera is not None:
         if not isinstance(camera, Camera):
@@ -125,6 +128,14 @@ def estimate_grid_bytes(kind: str, grid, exprs=()) -> int:
     return n * (_BUILD_BYTES[kind] + 8 * (peak + results))
 
 
+def estimate_line_bytes(lines, grid, exprs=()) -> int:
+    """Peak bytes of a source's parameter lines (points, segments, offsets, the expression's temporaries)."""
+    from .sources.function import line_samples
+    points = int(lines[0]) * line_samples(grid[1]) + int(lines[1]) * line_samples(grid[0])
+    peak = max((getattr(e, "peak_arrays", 1) for e in exprs), default=1)
+    return points * (160 + 8 * (peak + 3))
+
+
 def preflight(settings: RenderSettings, kind: str | None = None, grid=None, exprs=()) -> None:
     """Refuse a render that cannot be done, before anything big is allocated.
 
@@ -134,7 +145,7 @@ def preflight(settings: RenderSettings, kind: str | None = None, grid=None, expr
     Raises ValueError for bad settings and BudgetError over a limit.
     """
     from .raster import MAX_SIDE
-    from .render import BudgetError, estimate_render_bytes, memory_budget, validate_settings
+    from .render import BudgetError, estimate_render_bytes, memory_budget, render_varyings, validate_settings
 
     validate_settings(settings)
     width, height = settings.image_size()
@@ -148,7 +159,9 @@ def preflight(settings: RenderSettings, kind: str | None = None, grid=None, expr
         nx, ny = (int(grid[0]), int(grid[1]))
         n_vertices, n_faces = nx * ny, 2 * (nx - 1) * (ny - 1)
         build = estimate_grid_bytes(kind or "graph", grid, exprs)
-    need = max(build, estimate_render_bytes(width, height, aa, n_vertices, n_faces))
+        if settings.style.endswith("lines"):
+            build += estimate_line_bytes(settings.lines, grid, exprs)
+    need = max(build, estimate_render_bytes(width, height, aa, n_vertices, n_faces, render_varyings(settings)))
     budget = memory_budget(settings)
     if need > budget:
         what = f"{width}x{height} pixels, aa {aa}"
@@ -233,6 +246,9 @@ def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), **options) ->
         xs, ys = np.linspace(rx[0], rx[1], nx)[None, :], np.linspace(ry[0], ry[1], ny)[:, None]
         z = f(x=xs, y=ys)
         raise _nothing_to_draw([np.broadcast_to(xs, z.shape), np.broadcast_to(ys, z.shape), z]) from None
+    if settings.style.endswith("lines"):
+        from .sources.function import graph_lines
+        mesh.extras["lines"] = graph_lines(f, rx, ry, settings.lines, (nx, ny))
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
@@ -248,6 +264,9 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), *
     except MeshError:
         us, vs = np.linspace(ru[0], ru[1], nu)[None, :], np.linspace(rv[0], rv[1], nv)[:, None]
         raise _nothing_to_draw([fn(u=us, v=vs) for fn in fns]) from None
+    if settings.style.endswith("lines"):
+        from .sources.function import parametric_lines
+        mesh.extras["lines"] = parametric_lines(*fns, ru, rv, settings.lines, (nu, nv))
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 

@@ -68,6 +68,19 @@ class GridType(click.ParamType):
         return n, m
 
 
+class LinesType(click.ParamType):
+    name = "MxN"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        from .api import parse_size
+        try:
+            return parse_size(value)
+        except ValueError:
+            self.fail(f"expected line counts MxN such as 10x10, got {value!r}", param, ctx)
+
+
 class FloatType(click.ParamType):
     """A finite float, optionally inside (low, high) (open bounds)."""
     name = "FLOAT"
@@ -266,11 +279,35 @@ def _render_options(fn, default_output):
                      help="Background colour."),
         click.option("--cull", type=click.Choice(["none", "back", "front"]), default="none",
                      show_default=True, help="Drop back- or front-facing triangles."),
+        click.option("--hidden", type=click.Choice(["zbuffer", "painter", "none"]), default="zbuffer",
+                     show_default=True,
+                     help="Hidden surfaces: the depth buffer; the painter's algorithm (back to front, no depth "
+                          "buffer); or none (input order, no hiding)."),
+        click.option("--style", type=click.Choice(["surface", "wireframe", "lines", "surface+lines",
+                                                   "surface+wireframe"]), default="surface", show_default=True,
+                     help="Filled and shaded; the triangles' edges; the parameter lines; or the surface with "
+                          "the lines on it."),
+        click.option("--lines", type=LinesType(), default="10x10", show_default=True,
+                     help="Parameter lines: M along x (u) by N along y (v), independent of --grid.  A mesh "
+                          "file's lines are its edges."),
+        click.option("--line-color", type=ColorType(), default="black", show_default=True, help="Line colour."),
+        click.option("--line-width", type=FloatType(0), default=1.0, show_default=True,
+                     help="Line width in pixels."),
+        click.option("--hide-lines/--no-hide-lines", default=True, show_default=True,
+                     help="wireframe and lines: fill the polygons (with --fill) through the depth buffer, so "
+                          "lines behind the surface are hidden."),
+        click.option("--fill", type=ColorType(), default=None,
+                     help="The hiding fill's colour.  [default: the background]"),
+        click.option("--depth-cue", type=FloatType(), default=0.0, show_default=True,
+                     help="0..1: lines fade toward the background with depth; 0 = off."),
         click.option("--depth-out", type=click.Path(dir_okay=False), default=None,
                      help="Write eye-space depth (float32 .npy, +inf where empty)."),
         click.option("--mesh-out", type=click.Path(dir_okay=False), default=None,
                      help="Write the rasterized triangles (.ply .obj .stl .tri), with Gouraud colours."),
         click.option("--timings", is_flag=True, help="Print 'stage: seconds' lines on stderr."),
+        click.option("--stats", is_flag=True,
+                     help="Print 'name: count' lines on stderr: triangles, culled, clipped, drawn, fragments, "
+                          "vertices."),
         click.option("--threads", type=click.IntRange(1, MAX_THREADS), default=None,
                      help="Threads to use.  [default: every core, or $SURFCLI_THREADS]"),
         click.option("--max-memory", type=BytesType(), default=None,
@@ -372,7 +409,10 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
                     elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
                     lights=opts["lights"] or None, color=opts["color"], back_color=opts["back_color"],
-                    background=opts["background"], cull=opts["cull"], threads=opts["threads"],
+                    background=opts["background"], cull=opts["cull"], hidden=opts["hidden"],
+                    style=opts["style"], lines=opts["lines"], line_color=opts["line_color"], line_width=opts["line_width"],
+                    hide_lines=opts["hide_lines"], fill=opts["fill"], depth_cue=opts["depth_cue"],
+                    threads=opts["threads"],
                     max_memory=opts["max_memory"])
     if opts["camera_in"]:
         from .render import memory_budget, RenderSettings
@@ -399,6 +439,9 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         timings = {**frame.timings, **writes, "total": time.perf_counter() - t0}
         for name, seconds in timings.items():
             click.echo(f"{name}: {seconds:.6f}", err=True)
+    if opts["stats"]:
+        for name, value in frame.stats.items():
+            click.echo(f"{name}: {int(value)}", err=True)
 
 
 def _size_options(ctx) -> str:

@@ -87,7 +87,8 @@ def _no_resolve() -> dict:
 
 
 def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, varyings=None,
-                       varyings_back=None, cull: str = "none", mode: int = 0, face_front=None,
+                       varyings_back=None, cull: str = "none", depth_test: bool = True, mode: int = 0,
+                       face_front=None,
                        face_back=None, const_front=(0, 0, 0), const_back=(0, 0, 0),
                        background=(1, 1, 1), workers: Workers | None = None):
     """Rasterize at aa x aa samples per pixel and resolve tile by tile, straight into an image.
@@ -96,7 +97,9 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     samples live in a small per-thread buffer, so no full-size sample buffers
     exist.  points (n, 3) float64 go through matrix (4, 4) to clip space.
     mode, face_front/face_back (F, 3), const_front/const_back and background
-    are those of :func:`surfcli.kernels.resolve._resolve`.
+    are those of :func:`surfcli.kernels.resolve._resolve`.  depth_test=False
+    draws every fragment, the last triangle in face order winning (the
+    painter's algorithm when the faces come back to front).
 
     Returns (color (height, width, 3) uint8, depth (height, width) float32
     NDC depth of the sample at each pixel centre -- +inf where empty, and only
@@ -136,7 +139,7 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     own = workers is None
     workers = workers or Workers(None)
     try:
-        stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], True, False, dummy,
+        stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], bool(depth_test), False, dummy,
                      workers, tile_w, tile_h, rs)
     finally:
         if own:
@@ -357,3 +360,32 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target,
     frags = workers.map(fill, [(t,) for t in lists if len(t)])
     return {"triangles": m, "culled": culled, "clipped": nclip, "drawn": drawn,
             "fragments": int(sum(frags))}
+
+
+def rasterize_lines(points, segments, depth, lbuf, matrix, half_width: float, cue=None,
+                    depth_test: bool = True) -> int:
+    """Draw segments (s, 2) between points (n, 3) mapped by matrix (4, 4) to clip space.
+
+    depth (H, W) float32 is the sample grid's depth buffer (NDC z, shared
+    with the triangles); lbuf (H, W) float32 receives, at every line sample
+    drawn, the segment's interpolated cue value (n,) (default 0), and keeps
+    -1 elsewhere.  Segments are clipped at the near and far planes; a sample
+    is a line sample when its centre is within half_width samples of the
+    projected segment, and it is drawn only where its depth is strictly
+    smaller than the buffer's (with depth_test).  Returns the samples drawn.
+    """
+    from .kernels import registry
+    pos = np.ascontiguousarray(points, dtype=np.float64)
+    seg = np.ascontiguousarray(segments, dtype=np.int32).reshape(-1, 2)
+    if pos.ndim != 2 or pos.shape[1] != 3:
+        raise ValueError(f"points must have shape (n, 3), got {pos.shape}")
+    if len(seg) and (seg.min() < 0 or seg.max() >= len(pos)):
+        raise ValueError("segment indices out of range")
+    if depth.dtype != np.float32 or lbuf.dtype != np.float32 or depth.shape != lbuf.shape:
+        raise ValueError("depth and lbuf must be float32 buffers of one shape")
+    cue = np.zeros(len(pos)) if cue is None else np.ascontiguousarray(cue, dtype=np.float64)
+    if cue.shape != (len(pos),):
+        raise ValueError("cue must have one value per point")
+    H, W = depth.shape
+    return int(registry.get()._raster_lines(pos, np.ascontiguousarray(matrix, dtype=np.float64), seg, cue,
+                                            int(W), int(H), float(half_width), depth, lbuf, bool(depth_test)))

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import DEFAULT_AZIMUTH, DEFAULT_ELEVATION, DEFAULT_FOV, Camera, frame
+from .hidden import draw_order
 from .mesh import Mesh, MeshError, drop_bad_faces
 from .workers import Workers
 
@@ -34,6 +35,13 @@ DEFAULT_BACKGROUND = (1.0, 1.0, 1.0)
 DEFAULT_SIZE = (800, 600)
 DEFAULT_AA = 3
 DEFAULT_MEMORY_BUDGET = 4 << 30        # bytes; $SURFCLI_MAX_MEMORY or max_memory= raise it
+STYLES = ("surface", "wireframe", "lines", "surface+lines", "surface+wireframe")
+DEFAULT_LINES = (10, 10)               # parameter lines along the first and the second parameter
+DEFAULT_LINE_COLOR = (0.0, 0.0, 0.0)
+MAX_LINES = 10_000                     # parameter lines each way
+MAX_LINE_WIDTH = 64.0                  # pixels
+LINE_OFFSET = 0.01                     # lines are drawn this fraction of the bounding radius toward the eye,
+LINE_SLOPE = 2.0                       # plus this many times their half width (see line_offsets)
 
 
 class BudgetError(ValueError):
@@ -56,6 +64,14 @@ class RenderSettings:
     back_color: tuple | None = None                   # None: the same as color
     background: tuple = DEFAULT_BACKGROUND
     cull: str = "none"
+    hidden: str = "zbuffer"                           # zbuffer | painter | none (see surfcli.hidden)
+    style: str = "surface"                            # one of STYLES
+    lines: tuple[int, int] = DEFAULT_LINES            # parameter lines (M along x/u, N along y/v)
+    line_color: tuple = DEFAULT_LINE_COLOR
+    line_width: float = 1.0                           # pixels
+    hide_lines: bool = True                           # fill the polygons (wireframe, lines) to hide lines
+    fill: tuple | None = None                         # the hiding fill's colour; None: the background
+    depth_cue: float = 0.0                            # 0..1: lines fade toward the background with depth
     threads: int | None = None
     max_memory: int | None = None                     # None: $SURFCLI_MAX_MEMORY or DEFAULT_MEMORY_BUDGET
 
@@ -126,8 +142,13 @@ def estimate_render_bytes(width: int, height: int, aa: int, n_vertices: int, n_f
     return samples * per_sample + width * height * 3 + n_vertices * per_vertex + n_faces * per_face
 
 
+def render_varyings(settings: RenderSettings) -> int:
+    """Per-sample float planes the budget counts: 3 colours, and a line buffer with lines."""
+    return 3 if settings.style == "surface" else 4
+
+
 def check_budget(width, height, aa, n_vertices, n_faces, settings: RenderSettings) -> None:
-    need = estimate_render_bytes(width, height, aa, n_vertices, n_faces)
+    need = estimate_render_bytes(width, height, aa, n_vertices, n_faces, render_varyings(settings))
     budget = memory_budget(settings)
     if need > budget:
         raise BudgetError(
@@ -207,6 +228,24 @@ def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, wo
 def validate_settings(settings: RenderSettings) -> None:
     if settings.shade not in SHADES:
         raise ValueError(f"shade must be one of {', '.join(SHADES)}, got {settings.shade!r}")
+    from .hidden import HIDDEN
+    if settings.hidden not in HIDDEN:
+        raise ValueError(f"hidden must be one of {', '.join(HIDDEN)}, got {settings.hidden!r}")
+    if settings.style not in STYLES:
+        raise ValueError(f"style must be one of {', '.join(STYLES)}, got {settings.style!r}")
+    try:
+        m, n = (int(settings.lines[0]), int(settings.lines[1]))
+        if len(settings.lines) != 2 or (m, n) != tuple(settings.lines):
+            raise ValueError
+    except (TypeError, ValueError, IndexError):
+        raise ValueError(f"lines must be two whole numbers (M, N), got {settings.lines!r}") from None
+    if not (0 <= m <= MAX_LINES and 0 <= n <= MAX_LINES) or m + n == 0:
+        raise ValueError(f"lines M x N must each be 0..{MAX_LINES} and not both 0, got {m}x{n}")
+    if not (math.isfinite(settings.line_width) and 0 < settings.line_width <= MAX_LINE_WIDTH):
+        raise ValueError(f"line width must be above 0 and at most {MAX_LINE_WIDTH:g} pixels, "
+                         f"got {settings.line_width!r}")
+    if not (math.isfinite(settings.depth_cue) and 0 <= settings.depth_cue <= 1):
+        raise ValueError(f"depth cue must be between 0 and 1, got {settings.depth_cue!r}")
     if int(settings.aa) != settings.aa or settings.aa < 1:
         raise ValueError(f"aa must be a whole number >= 1, got {settings.aa!r}")
     w, h = settings.image_size()
@@ -255,7 +294,12 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         face_f = face_b = np.zeros((1, 3), dtype=np.float32)
         var_f = var_b = None
         front, back = _base_colors(mesh, settings)
-        if settings.shade == "gouraud":
+        surface = settings.style.startswith("surface")
+        if not surface:                    # only the hiding fill (or nothing) under the lines
+            front = back = np.asarray(settings.background if settings.fill is None else settings.fill,
+                                      dtype=np.float64)
+            mode = MODE_CONSTANT
+        elif settings.shade == "gouraud":
             var_f, var_b = shade_vertices(mesh, camera, settings, sphere, workers)
             vertex_colors = var_f
             mode = MODE_VARYINGS
@@ -272,23 +316,147 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         timings["shade"] = time.perf_counter() - t
 
         t = time.perf_counter()
+        # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
+        order = draw_order(mesh, camera, settings.hidden)
+        draw_faces = mesh.faces
+        if order is not None:
+            draw_faces = np.ascontiguousarray(mesh.faces[order])
+            if mode == MODE_FACE:          # flat colours are looked up by primitive id (2 face + back)
+                face_f = np.ascontiguousarray(face_f[order])
+                face_b = np.ascontiguousarray(face_b[order])
+        depth_test = settings.hidden == "zbuffer"
         mvp = camera.view_projection()
         cf = np.asarray(front if front.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
         cb = np.asarray(back if back.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
+        if settings.style != "surface":
+            color, depth_ndc, rstats = _render_lines(
+                mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, var_f, var_b, mode,
+                face_f, face_b, cf, cb, depth_test, surface or settings.hide_lines, workers)
+            timings["raster"] = time.perf_counter() - t
+            stats = dict(rstats)
+            stats["vertices"] = mesh.n_vertices
+            return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
+                         timings=timings, stats=stats, _depth_ndc=depth_ndc)
         color, centre_depth, rstats = raster.rasterize_resolved(
-            mesh.vertices, mesh.faces, width, height, aa, mvp, var_f, None if var_b is var_f else var_b,
-            cull=settings.cull, mode=mode, face_front=face_f, face_back=face_b, const_front=cf,
+            mesh.vertices, draw_faces, width, height, aa, mvp, var_f, None if var_b is var_f else var_b,
+            cull=settings.cull, depth_test=depth_test, mode=mode, face_front=face_f, face_back=face_b, const_front=cf,
             const_back=cb, background=settings.background, workers=workers)
         timings["raster"] = time.perf_counter() - t
 
     def depth_ndc():
         if centre_depth is not None:
             return centre_depth
-        one = raster.rasterize(mesh.vertices, mesh.faces, width, height, cull=settings.cull,
-                               threads=settings.threads, matrix=mvp)
+        one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull,
+                               depth_test=depth_test, threads=settings.threads, matrix=mvp)
         return one.depth
 
     stats = dict(rstats)
     stats["vertices"] = mesh.n_vertices
     return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
                  timings=timings, stats=stats, _depth_ndc=depth_ndc)
+
+
+def wireframe_edges(faces: np.ndarray) -> np.ndarray:
+    """(e, 2) int32: every edge of the triangles once."""
+    e = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    return np.unique(e, axis=0).astype(np.int32)
+
+
+def line_geometry(mesh: Mesh, style: str):
+    """(points (k, 3) float64, segments (s, 2) int32) of the lines a style draws.
+
+    wireframe styles: the triangles' edges.  lines styles: the parameter lines
+    a source left in ``mesh.extras["lines"]`` (graphs and parametric
+    surfaces); a mesh file has no parameters, so its lines are its edges.
+    """
+    if style.endswith("lines") and mesh.extras.get("lines") is not None:
+        points, segments = mesh.extras["lines"]
+        return np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(segments, dtype=np.int32)
+    return mesh.vertices, wireframe_edges(mesh.faces)
+
+
+def _toward_eye(points: np.ndarray, camera: Camera, offset) -> np.ndarray:
+    """points moved by offset (scalar or (n,)) along their rays toward the eye (their pixels stay the same)."""
+    from .hidden import _viewpoint
+    eye, direction = _viewpoint(camera)
+    offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (len(points),))[:, None]
+    if eye is None:
+        return points - offset * (direction / np.linalg.norm(direction))
+    d = eye - points
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.linalg.norm(d, axis=1, keepdims=True)
+        step = np.where(n > offset, offset / n, 0.0)
+    return points + step * d
+
+
+def line_offsets(eye_depth: np.ndarray, camera: Camera, radius: float, line_width: float) -> np.ndarray:
+    """How far each line point is drawn toward the eye: LINE_OFFSET of the bounding radius, plus
+    LINE_SLOPE x (half the line width + half a pixel) in world units at the point's depth, so that
+    a wide line's samples beside the curve stay in front of a surface sloping up to about 60 degrees."""
+    p = camera.projection
+    perspective = abs(p[3, 2]) > abs(p[3, 3])
+    size = 2.0 / (abs(p[1, 1]) * camera.height)            # a pixel's height at eye depth 1 (or anywhere: ortho)
+    pixel = size * np.abs(eye_depth) if perspective else np.full(len(eye_depth), size)
+    pixel = np.where(np.isfinite(pixel), pixel, 0.0)
+    offset = LINE_OFFSET * radius + LINE_SLOPE * (0.5 * line_width + 0.5) * pixel
+    # never across the near plane, where the clipping would cut the line away
+    near = np.linalg.inv(p) @ np.array([0.0, 0.0, -1.0, 1.0])
+    near_depth = -near[2] / near[3]
+    with np.errstate(invalid="ignore"):
+        room = np.maximum(0.5 * (eye_depth - near_depth), 0.0)
+    return np.where(np.isfinite(room), np.minimum(offset, room), 0.0)
+
+
+def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, var_f, var_b, mode,
+                  face_f, face_b, cf, cb, depth_test, polygons, workers):
+    """The styles with lines: whole-frame sample buffers, polygons first, then lines, then the resolve.
+
+    Returns (color, depth_ndc callable, stats).
+    """
+    from . import raster
+    points, segments = line_geometry(mesh, settings.style)
+    centre, radius = sphere
+    v = camera.view
+    eye_depth = -(points @ v[2, :3] + v[2, 3])
+    if settings.depth_cue > 0:
+        near = -(centre @ v[2, :3] + v[2, 3]) - radius
+        cue = settings.depth_cue * np.clip((eye_depth - near) / (2.0 * radius), 0.0, 1.0)
+        cue = np.where(np.isfinite(cue), cue, 0.0)
+    else:
+        cue = np.zeros(len(points))
+    moved = _toward_eye(points, camera, line_offsets(eye_depth, camera, radius, settings.line_width))
+
+    def draw(a, colours, pool):
+        Ws, Hs = width * a, height * a
+        if polygons:
+            target = raster.rasterize(mesh.vertices, draw_faces, Ws, Hs,
+                                      varyings=var_f if colours else None,
+                                      varyings_back=(None if var_b is var_f else var_b) if colours else None,
+                                      cull=settings.cull, depth_test=depth_test, threads=settings.threads,
+                                      workers=pool, matrix=mvp)
+        else:
+            target = raster.new_target(Ws, Hs, var_f.shape[1] if (colours and var_f is not None) else 0)
+        lbuf = np.full((Hs, Ws), -1.0, dtype=np.float32)
+        drawn = raster.rasterize_lines(moved, segments, target.depth, lbuf, mvp, 0.5 * settings.line_width * a,
+                                       cue=cue)
+        return target, lbuf, drawn
+
+    target, lbuf, drawn = draw(aa, True, workers)
+    color = np.empty((height, width, 3), dtype=np.uint8)
+    from .kernels import registry
+    bg = np.asarray(settings.background, dtype=np.float32)
+    registry.get()._resolve_lines(target.prim, target.planes, np.ascontiguousarray(face_f, dtype=np.float32),
+                                  np.ascontiguousarray(face_b, dtype=np.float32), cf.reshape(1, 3),
+                                  cb.reshape(1, 3), int(mode), bg, int(aa), lbuf,
+                                  np.asarray(settings.line_color, dtype=np.float32), color)
+    centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
+
+    def depth_ndc():
+        if centre_depth is not None:
+            return centre_depth
+        return draw(1, False, None)[0].depth       # later, when the render's thread pool is closed
+
+    stats = dict(target.stats)
+    stats["lines"] = len(segments)
+    stats["line_samples"] = drawn
+    return color, depth_ndc, stats

@@ -535,6 +535,105 @@ def test_timings_render_and_param(runner, tmp_path):
         assert "raster" in names and "shade" in names
 
 
+STAT_LINE = re.compile(r"^([a-z][\w-]*): (\d+)$")
+
+
+def stats_of(res) -> dict:
+    out = {}
+    for ln in res.stderr.strip().splitlines():
+        m = STAT_LINE.match(ln)
+        assert m, ln
+        out[m.group(1)] = int(m.group(2))
+    return out
+
+
+def test_stats_reports_culled_triangles(runner, tmp_path):
+    ball = ["param", "cos(u)*cos(v)", "sin(u)*cos(v)", "sin(v)", "--u", "0:2*pi", "--v", "-pi/2:pi/2",
+            "--grid", "17x9", *SMALL, "-o", tmp_path / "s.png"]
+    plain = stats_of(run(runner, *ball, "--stats"))
+    culled = stats_of(run(runner, *ball, "--stats", "--cull", "back"))
+    assert {"triangles", "culled", "clipped", "drawn", "fragments", "vertices"} <= set(plain)
+    assert plain["culled"] == 0 and plain["triangles"] == culled["triangles"] <= 2 * 16 * 8   # poles dropped
+    assert 0.3 * culled["triangles"] < culled["culled"] < 0.7 * culled["triangles"]
+    assert culled["drawn"] + culled["culled"] <= culled["triangles"]
+    assert culled["drawn"] < plain["drawn"] <= plain["triangles"]
+    assert culled["fragments"] < plain["fragments"]
+    # with --timings too, each kind of line keeps its own format
+    both = run(runner, *ball, "--stats", "--timings").stderr.strip().splitlines()
+    assert any(ln.startswith("culled: ") for ln in both) and any(ln.startswith("raster: ") for ln in both)
+    assert all(TIMING_LINE.match(ln) for ln in both)
+    assert run(runner, *ball).stderr == ""
+
+
+@pytest.mark.parametrize("cmd", [["plot", EXPR, *GRID], ["param", *TORUS, "--grid", "12x8"]])
+def test_hidden_option(runner, tmp_path, cmd):
+    out = {}
+    for hidden in ("zbuffer", "painter", "none"):
+        out[hidden] = tmp_path / f"{hidden}.png"
+        run(runner, *cmd, *SMALL, "--hidden", hidden, "--shade", "flat", "-o", out[hidden])
+    kind = cmd[0]
+    args = ((EXPR,) if kind == "plot" else TORUS[:3])
+    kw = dict(grid=(16, 16)) if kind == "plot" else dict(u=(0, 2 * math.pi), v=(0, 2 * math.pi), grid=(12, 8))
+    for hidden, path in out.items():
+        frame = getattr(surfcli, kind)(*args, size=(40, 30), aa=1, shade="flat", hidden=hidden, **kw)
+        np.testing.assert_array_equal(img(path), frame.color)
+    default = plot_png(runner, tmp_path, name="d.png") if kind == "plot" else None
+    if default is not None:
+        np.testing.assert_array_equal(default, plot_png(runner, tmp_path, "--hidden", "zbuffer", name="z.png"))
+    res = run(runner, *cmd, "--hidden", "sorted", ok=False)
+    assert res.exit_code == 2 and "--hidden" in res.output
+
+
+def test_hidden_with_render_and_even_aa_depth(runner, tmp_path):
+    import trimesh
+    ball = tmp_path / "ball.off"
+    trimesh.creation.icosphere(subdivisions=2).export(ball)
+    for hidden in ("zbuffer", "painter"):
+        run(runner, "render", ball, "--size", "40x30", "--aa", "2", "--hidden", hidden,
+            "--depth-out", tmp_path / f"{hidden}.npy", "-o", tmp_path / f"{hidden}.png")
+    z, p = np.load(tmp_path / "zbuffer.npy"), np.load(tmp_path / "painter.npy")
+    np.testing.assert_array_equal(np.isfinite(z), np.isfinite(p))
+    assert np.allclose(z[np.isfinite(z)], p[np.isfinite(p)], rtol=1e-5)
+
+
+@pytest.mark.parametrize("style", ["surface", "wireframe", "lines", "surface+lines", "surface+wireframe"])
+def test_style_options(runner, tmp_path, style):
+    import trimesh
+    ball = tmp_path / "ball.off"
+    trimesh.creation.icosphere(subdivisions=1).export(ball)
+    line_opts = ["--style", style, "--lines", "4x3", "--line-color", "red", "--line-width", "2",
+                 "--fill", "yellow", "--depth-cue", "0.3"]
+    for cmd in (["plot", EXPR, *GRID], ["param", *TORUS, "--grid", "12x8"], ["render", ball]):
+        out = tmp_path / f"{cmd[0]}.png"
+        run(runner, *cmd, *SMALL, *line_opts, "-o", out)
+        kind = cmd[0]
+        kw = dict(size=(40, 30), aa=1, style=style, lines=(4, 3), line_color="red", line_width=2.0,
+                  fill="yellow", depth_cue=0.3)
+        if kind == "plot":
+            frame = surfcli.plot(EXPR, grid=(16, 16), **kw)
+        elif kind == "param":
+            frame = surfcli.param(*TORUS[:3], u=(0, 2 * math.pi), v=(0, 2 * math.pi), grid=(12, 8), **kw)
+        else:
+            frame = surfcli.render_file(ball, **kw)
+        np.testing.assert_array_equal(img(out), frame.color)
+        if style != "surface":
+            assert (frame.color[..., 0] > 150).any() and (frame.color[..., 2] < 100).any()
+
+
+def test_style_option_errors(runner, tmp_path):
+    for bad in (["--style", "dots"], ["--lines", "3"], ["--lines", "0x0"], ["--line-width", "0"],
+                ["--depth-cue", "1.5"], ["--line-color", "nocolour"], ["--fill", "nocolour"]):
+        res = run(runner, "plot", EXPR, *GRID, *SMALL, *bad, "-o", tmp_path / "x.png", ok=False)
+        assert res.exit_code == 2, bad
+        assert not (tmp_path / "x.png").exists()
+    view = ["--elevation", "8", "--size", "160x120"]
+    a = plot_png(runner, tmp_path, "--style", "wireframe", *view, name="h.png")
+    b = plot_png(runner, tmp_path, "--style", "wireframe", "--no-hide-lines", *view, name="n.png")
+    c = plot_png(runner, tmp_path, "--style", "wireframe", "--hide-lines", *view, name="d.png")
+    np.testing.assert_array_equal(a, c)                      # hiding is the default
+    assert (b < 128).all(axis=2).sum() > (a < 128).all(axis=2).sum()
+
+
 def test_threads(runner, tmp_path):
     a = plot_png(runner, tmp_path, "--threads", "1", "--aa", "3", name="t1.png")
     b = plot_png(runner, tmp_path, "--threads", "2", "--aa", "3", name="t2.png")
@@ -573,7 +672,9 @@ def test_help(runner, cmd):
         assert "Examples" in res.output and f"surfcli {cmd}" in res.output
         for opt in ("--output", "--size", "--shade", "--aa", "--azimuth", "--elevation", "--fov", "--ortho",
                     "--zoom", "--camera", "--camera-out", "--light", "--color", "--back-color", "--background",
-                    "--cull", "--depth-out", "--mesh-out", "--timings", "--threads", "--max-memory"):
+                    "--cull", "--hidden", "--depth-out", "--mesh-out", "--timings", "--stats", "--threads",
+                    "--max-memory", "--style", "--lines", "--line-color", "--line-width", "--hide-lines",
+                    "--no-hide-lines", "--fill", "--depth-cue"):
             assert opt in res.output, (cmd, opt)
     extra = {"plot": ["--x", "--y", "--grid"], "param": ["--u", "--v", "--grid"], "render": ["--up"]}[cmd]
     for opt in extra:

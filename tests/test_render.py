@@ -721,6 +721,163 @@ def test_front_face_culling_shows_the_inside():
 
 
 # ---------------------------------------------------------------------------
+# hidden surfaces: --hidden zbuffer | painter | none
+
+def differing(a, b, tol=1):
+    """(H, W) bool: pixels whose colours differ by more than tol levels in some channel.
+
+    Drawing without the depth test takes the rasterizer's generic span loop,
+    whose interpolated colours may round one level apart from the fused
+    depth-tested loop; a wrong triangle changes a pixel by far more.
+    """
+    return (np.abs(a.color.astype(int) - b.color.astype(int)) > tol).any(axis=2)
+
+
+def near_outline(depth):
+    """(H, W) bool: pixels within one pixel of one where nothing is drawn at the centre."""
+    empty = ~np.isfinite(depth)
+    grown = empty.copy()
+    grown[1:] |= empty[:-1]
+    grown[:-1] |= empty[1:]
+    grown[:, 1:] |= empty[:, :-1]
+    grown[:, :-1] |= empty[:, 1:]
+    grown[1:, 1:] |= empty[:-1, :-1]
+    grown[:-1, :-1] |= empty[1:, 1:]
+    grown[1:, :-1] |= empty[:-1, 1:]
+    grown[:-1, 1:] |= empty[1:, :-1]
+    return grown
+
+
+@pytest.mark.parametrize("shade", ["gouraud", "flat", "none"])
+@pytest.mark.parametrize("aa", [1, 2, 3])
+@pytest.mark.parametrize("azimuth", [-60, 100])
+def test_painter_sphere_same_picture_as_zbuffer(shade, aa, azimuth):
+    # the inner side in another colour, so that a back face drawn on top would show
+    opts = dict(shade=shade, aa=aa, azimuth=azimuth, back_color="orange")
+    z = closed_sphere(**opts)
+    p = closed_sphere(hidden="painter", **opts)
+    bad = differing(z, p)
+    if aa == 1:
+        assert not bad.any()
+    else:
+        # at a sub-sample just inside the outline a back face next to the
+        # silhouette can overlap a front face and have the nearer centroid:
+        # the centroid sort's inherent error, only on the outline's pixels
+        assert bad.sum() <= 8 and not (bad & ~near_outline(z.depth)).any()
+    np.testing.assert_array_equal(np.isfinite(z.depth), np.isfinite(p.depth))
+    inside = ~bad & np.isfinite(z.depth)
+    np.testing.assert_allclose(p.depth[inside], z.depth[inside], rtol=1e-5)
+
+
+def test_painter_sorts_for_every_view():
+    # one order for every view would draw the far side last from one of two opposite views
+    from surfcli.hidden import centroid_order
+    mesh = surfcli.param(*SPHERE, u=(0, 2 * math.pi), v=(-math.pi / 2, math.pi / 2), grid=(9, 5),
+                         size=(8, 6), aa=1).mesh
+    a = closed_sphere(azimuth=0, aa=1).camera
+    b = closed_sphere(azimuth=180, aa=1).camera
+    oa = centroid_order(mesh.vertices, mesh.faces, a)
+    ob = centroid_order(mesh.vertices, mesh.faces, b)
+    assert sorted(oa.tolist()) == list(range(mesh.n_faces))
+    assert oa.tolist() != ob.tolist()
+    # back to front: eye-space depth of the centroids never increases along the order
+    c = mesh.vertices[mesh.faces].mean(axis=1)
+    depth = -(c @ a.view[2, :3] + a.view[2, 3])
+    assert np.all(np.diff(depth[oa]) <= 1e-12)
+
+
+GRAPH_EXPR = "exp(-(x^2+y^2)/8)*cos(x)*sin(y)*3"
+
+
+def graph_frame(**options):
+    return surfcli.plot(GRAPH_EXPR, x=(-6, 6), y=(-6, 6), grid=(30, 24), size=(W, H),
+                        back_color="orange", **options)
+
+
+@pytest.mark.parametrize("ortho", [False, True])
+@pytest.mark.parametrize("elevation", [30, -25])
+def test_painter_graph_loop_order_matches_zbuffer(ortho, elevation):
+    seen_overdraw = 0
+    for azimuth in (-60, 0, 30, 90, 135, 180, -135, -90):
+        opts = dict(aa=3, azimuth=azimuth, elevation=elevation, ortho=ortho)
+        z = graph_frame(**opts)
+        p = graph_frame(hidden="painter", **opts)
+        assert not differing(z, p).any(), azimuth
+        seen_overdraw += int(differing(z, graph_frame(hidden="none", **opts)).sum())
+    assert seen_overdraw > 100          # the views do hide parts of the graph: input order fails
+
+
+@pytest.mark.parametrize("azimuth", [-60, 45, 150, -120])
+def test_graph_loop_order_is_exact_at_every_sample(azimuth):
+    """The fixed loop order, drawn without a depth test, wins the same triangle as the z-buffer at every sample."""
+    from surfcli import raster
+    from surfcli.hidden import graph_order
+    from surfcli.sources.function import graph
+    mesh = graph(GRAPH_EXPR, x=(-6, 6), y=(-6, 6), grid=(30, 24))
+    camera = graph_frame(aa=1, azimuth=azimuth, elevation=20).camera
+    mvp = camera.view_projection()
+    order = graph_order(mesh.vertices, mesh.faces, mesh.grid, camera)
+    assert sorted(order.tolist()) == list(range(mesh.n_faces))
+    z = raster.rasterize(mesh.vertices, mesh.faces, 4 * W, 4 * H, matrix=mvp)
+    p = raster.rasterize(mesh.vertices, mesh.faces[order], 4 * W, 4 * H, matrix=mvp, depth_test=False)
+    drawn = p.prim >= 0
+    face = np.where(drawn, order[np.maximum(p.prim, 0) // 2], -1)
+    np.testing.assert_array_equal(face, np.where(z.prim >= 0, z.prim // 2, -1))
+    # and the fixed order is not the centroid sort (it needs none)
+    from surfcli.hidden import centroid_order
+    assert order.tolist() != centroid_order(mesh.vertices, mesh.faces, camera).tolist()
+
+
+def test_painter_graph_with_holes():
+    # log leaves a hole: the loop order skips the missing cells
+    opts = dict(x=(-3, 3), y=(-3, 3), grid=(25, 25), size=(W, H), aa=3, back_color="orange")
+    z = surfcli.plot("log(x^2+y^2)", **opts)
+    p = surfcli.plot("log(x^2+y^2)", hidden="painter", **opts)
+    assert not differing(z, p).any()
+
+
+TORUS = ("(2+cos(v))*cos(u)", "(2+cos(v))*sin(u)", "sin(v)")
+
+
+def torus_frame(**options):
+    return surfcli.param(*TORUS, u=(0, 2 * math.pi), v=(0, 2 * math.pi), grid=(48, 24), size=(W, H),
+                         **options)
+
+
+@pytest.mark.parametrize("shade", ["gouraud", "flat"])
+def test_hidden_none_on_a_torus_shows_overdraw(shade):
+    z = torus_frame(shade=shade, aa=3)
+    n = torus_frame(shade=shade, aa=3, hidden="none")
+    drawn = np.isfinite(z.depth)
+    np.testing.assert_array_equal(drawn, np.isfinite(n.depth))     # the same outline
+    # the far side shows through: the depth seen is farther than the nearest surface
+    farther = drawn & (n.depth > z.depth * (1 + 1e-4))
+    assert farther.sum() > 0.2 * drawn.sum()
+    assert differing(z, n).sum() > 0.2 * drawn.sum()
+    assert not (drawn & (n.depth < z.depth * (1 - 1e-4))).any()     # never nearer than the z-buffer
+
+
+@pytest.mark.parametrize("shade", ["gouraud", "flat", "none"])
+@pytest.mark.parametrize("aa", [1, 2, 3])
+def test_hidden_none_with_back_face_culling_on_a_sphere(shade, aa):
+    """On a closed convex surface culling alone hides everything that the z-buffer hides."""
+    opts = dict(shade=shade, aa=aa, back_color="orange")
+    z = closed_sphere(**opts)
+    c = closed_sphere(hidden="none", cull="back", **opts)
+    n = closed_sphere(hidden="none", **opts)
+    assert not differing(z, c).any()
+    np.testing.assert_allclose(c.depth, z.depth, rtol=1e-5)
+    assert c.stats["culled"] > 0.3 * c.stats["triangles"] and n.stats["culled"] == 0
+    if shade != "none":
+        assert differing(z, n).any()      # without culling the inner side shows somewhere
+
+
+def test_hidden_is_validated():
+    with pytest.raises(ValueError, match="hidden"):
+        closed_sphere(hidden="sorted")
+
+
+# ---------------------------------------------------------------------------
 # default camera framing
 
 def framing_objects():

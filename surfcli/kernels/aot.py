@@ -114,6 +114,13 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("prim", I32M), ("vbuf", F32C), ("face_f", F32M), ("face_b", F32M),
         ("const_f", F32M), ("const_b", F32M), ("mode", I8), ("bg", F32V), ("aa", I8),
         ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),
+    "_raster_lines": ("lines", "int64", (
+        ("pos", F64M), ("m", F64M), ("seg", I32M), ("cue", F64V), ("W", I8), ("H", I8), ("hw", F8),
+        ("depth", F32M), ("lbuf", F32M), ("depth_test", B1))),
+    "_resolve_lines": ("lines", "void", (
+        ("prim", I32M), ("vbuf", F32C), ("face_f", F32M), ("face_b", F32M),
+        ("const_f", F32M), ("const_b", F32M), ("mode", I8), ("bg", F32V), ("aa", I8),
+        ("lbuf", F32M), ("line", F32V), ("out", U8C))),
     "_vertex_normals": ("geometry", "void", (
         ("vertices", F64M), ("faces", I32M), ("out", F32M))),
     "_valid_faces": ("geometry", "int64", (
@@ -145,7 +152,7 @@ def sources(folder: str | None = None) -> list[str]:
     """The files whose text decides the generated code, sorted.
 
     Every module of this package but :data:`NOT_SOURCES`: the kernels
-    (raster.py, resolve.py, geometry.py), the decorator policy (__init__.py),
+    (raster.py, resolve.py, geometry.py, lighting.py, lines.py), the decorator policy (__init__.py),
     this table (aot.py), and any module they take constants from.
     """
     folder = folder or _HERE

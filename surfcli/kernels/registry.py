@@ -41,10 +41,11 @@ RASTER_KERNELS = ("_project", "_setup", "_clip", "_setup_sub", "_bin", "_raster_
 RESOLVE_KERNELS = ("_resolve",)
 GEOMETRY_KERNELS = ("_vertex_normals", "_valid_faces", "_grid_faces", "_used_mask", "_bounds", "_view_extents")
 LIGHTING_KERNELS = ("_shade",)
+LINE_KERNELS = ("_raster_lines", "_resolve_lines")
 
 #: source module (in this package) -> the kernels the wrappers take from it
 KERNELS = {"raster": RASTER_KERNELS, "resolve": RESOLVE_KERNELS, "geometry": GEOMETRY_KERNELS,
-           "lighting": LIGHTING_KERNELS}
+           "lighting": LIGHTING_KERNELS, "lines": LINE_KERNELS}
 
 KINDS = ("aot", "jit")
 

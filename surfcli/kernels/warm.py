@@ -68,6 +68,11 @@ def ensure_compiled() -> tuple[bool, float | None]:
     kg._used_mask(faces, used)
     kg._bounds(clip[:, :3].copy(), used, np.empty(7))
     kg._view_extents(clip[:, :3].copy(), used, np.eye(4), False, np.empty(6))
+    from . import lines as kn
+    lbuf = np.full((4, 4), -1.0, dtype=np.float32)
+    kn._raster_lines(clip[:, :3].copy(), np.eye(4), np.array([[0, 1]], dtype=np.int32), np.zeros(3), 4, 4, 1.0,
+                     res.depth, lbuf, True)
+    kn._resolve_lines(res.prim, res.planes, face, face, face, face, kv.MODE_VARYINGS, const, 2, lbuf, const, out)
     from . import lighting as kl
     lights = np.zeros((1, kl.LIGHT_COLUMNS))
     kl._shade(clip[:, :3].copy(), np.ones((3, 3), dtype=np.float32), lights, var, var, var.copy(), var.copy(), 0, 3)

@@ -72,7 +72,9 @@ def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT
     grid3[:, :, 0] = xs[None, :]
     grid3[:, :, 1] = ys[:, None]
     grid3[:, :, 2] = Z
-    return _finish(vertices, ny, nx, f"z = {f.text}", _reversed(x) != _reversed(y))
+    mesh = _finish(vertices, ny, nx, f"z = {f.text}", _reversed(x) != _reversed(y))
+    mesh.extras["graph"] = True        # a height field: the painter's fixed loop order applies
+    return mesh
 
 
 def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
@@ -94,3 +96,55 @@ def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
     vertices[bad] = np.nan
     return _finish(vertices, nv, nu, "({}, {}, {})".format(*(fn.text for fn in fns)),
                    _reversed(u) != _reversed(v), weld=True)
+
+
+def line_samples(grid_count: int) -> int:
+    """Points along one parameter line: twice as fine as the grid (every grid point is one), at least 65."""
+    return max(2 * int(grid_count) - 1, 65)
+
+
+def _lines(evaluate, a, b, lines, grid):
+    """Parameter lines of (s, t) -> points: M lines s = s_k (curves in t), N lines t = t_j (curves in s).
+
+    evaluate(s, t) takes broadcastable arrays and returns three arrays.
+    Returns (points (k, 3) float64, segments (e, 2) int32); points where the
+    surface is undefined are NaN, and the segments touching them are left out.
+    """
+    m, n = int(lines[0]), int(lines[1])
+    ns, nt = line_samples(grid[0]), line_samples(grid[1])
+    parts = []
+    if m:
+        s_k = _axis(a, m)[:, None] if m > 1 else np.array([[0.5 * (a[0] + a[1])]])
+        parts.append((s_k, _axis(b, nt)[None, :]))                # (m, nt): t runs along each line
+    if n:
+        t_j = _axis(b, n)[:, None] if n > 1 else np.array([[0.5 * (b[0] + b[1])]])
+        parts.append((_axis(a, ns)[None, :], t_j))                # (n, ns): s runs along each line
+    points, segments = [], []
+    offset = 0
+    for s_arr, t_arr in parts:
+        shape = np.broadcast_shapes(s_arr.shape, t_arr.shape)
+        xyz = [np.broadcast_to(np.asarray(c, dtype=np.float64), shape) for c in evaluate(s_arr, t_arr)]
+        p = np.stack(xyz, axis=-1).reshape(-1, 3)
+        k, length = shape
+        idx = offset + np.arange(k * length).reshape(k, length)
+        seg = np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1)
+        points.append(p)
+        segments.append(seg)
+        offset += len(p)
+    points = np.concatenate(points)
+    points[~np.isfinite(points).all(axis=1)] = np.nan
+    segments = np.concatenate(segments)
+    ok = np.isfinite(points[segments[:, 0]]).all(axis=1) & np.isfinite(points[segments[:, 1]]).all(axis=1)
+    return points, np.ascontiguousarray(segments[ok], dtype=np.int32)
+
+
+def graph_lines(expr, x, y, lines, grid):
+    """The graph's parameter lines: M curves y -> (x_k, y, f(x_k, y)), N curves x -> (x, y_j, f(x, y_j))."""
+    f = expr if isinstance(expr, Expression) else compile_expression(expr, ("x", "y"))
+    return _lines(lambda s, t: (s, t, f(x=s, y=t)), x, y, lines, grid)
+
+
+def parametric_lines(xe, ye, ze, u, v, lines, grid):
+    """The v-lines at M values u_k and the u-lines at N values v_j of (u, v) -> (xe, ye, ze)."""
+    fns = [e if isinstance(e, Expression) else compile_expression(e, ("u", "v")) for e in (xe, ye, ze)]
+    return _lines(lambda s, t: tuple(fn(u=s, v=t) for fn in fns), u, v, lines, grid)

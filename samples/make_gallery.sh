@@ -15,3 +15,14 @@ surfcli render meshes/fandisk.obj --shade flat --azimuth 30 $S -o render-fandisk
 surfcli render meshes/suzanne.ply --azimuth -90 --elevation 10 --color "#c8b4a0" $S -o render-suzanne.png
 surfcli render meshes/Duck.glb --color gold $S -o render-duck.png
 surfcli render meshes/torus.STL --light "ambient 0.15" --light "point pos=0,0,3 space=camera color=#ffd9a0" --light "directional dir=1,1,0.3 intensity=0.3 color=#a0c0ff" $S -o render-torus-lights.png
+# styles and hidden-surface methods (issue 3)
+T='(2+cos(v))*cos(u)'; T2='(2+cos(v))*sin(u)'; T3='sin(v)'; TR="--u 0:2*pi --v 0:2*pi"
+surfcli plot "sin(x)*cos(y)" --style wireframe --grid 30x30 $S -o style-wireframe.png
+surfcli plot "sin(x)*cos(y)" --style lines --lines 20x20 $S -o style-lines.png
+surfcli param "$T" "$T2" "$T3" $TR --style surface+lines --lines 36x12 --line-color "#402010" $S -o style-surface-lines.png
+surfcli param "$T" "$T2" "$T3" $TR --style surface+wireframe --grid 36x18 --shade flat $S -o style-surface-wireframe.png
+surfcli param "cos(u)*cos(v)" "sin(u)*cos(v)" "sin(v)" --u 0:2*pi --v -pi/2:pi/2 --style lines --lines 24x13 --no-hide-lines --depth-cue 0.85 $S -o style-lines-depth-cue.png
+surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden zbuffer $S -o hidden-zbuffer.png
+surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden painter $S -o hidden-painter.png
+surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden none $S -o hidden-none.png
+surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden none --cull back $S -o hidden-none-cull-back.png

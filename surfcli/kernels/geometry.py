@@ -145,6 +145,13 @@ def _used_mask(faces, used):
 
 
 @kernel
+def _usable(points, used, v):
+    """Point v is used by a face and finite."""
+    return used[v] != 0 and (math.isfinite(points[v, 0]) and math.isfinite(points[v, 1])
+                             and math.isfinite(points[v, 2]))
+
+
+@kernel
 def _bounds(points, used, out):
     """out (7,) f8 = bbox min (3), bbox max (3) of the used finite points, then
     their largest distance from the bbox centre.  Returns the count of such points."""
@@ -156,11 +163,11 @@ def _bounds(points, used, out):
     hi2 = -np.inf
     count = 0
     for v in range(points.shape[0]):
+        if not _usable(points, used, v):
+            continue
         x = points[v, 0]
         y = points[v, 1]
         z = points[v, 2]
-        if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            continue
         count += 1
         lo0 = min(lo0, x)
         lo1 = min(lo1, y)
@@ -171,27 +178,27 @@ def _bounds(points, used, out):
     c0 = 0.5 * lo0 + 0.5 * hi0       # (halves first: no overflow near the float limit)
     c1 = 0.5 * lo1 + 0.5 * hi1
     c2 = 0.5 * lo2 + 0.5 * hi2
-    r2 = 0.0                 # the largest distance so far
+    radius = 0.0
     for v in range(points.shape[0]):
+        if not _usable(points, used, v):
+            continue
         x = points[v, 0]
         y = points[v, 1]
         z = points[v, 2]
-        if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            continue
         dx = abs(x - c0)
         dy = abs(y - c1)
         dz = abs(z - c2)
         big = max(dx, max(dy, dz))
         if big > 0.0:
             d = big * math.sqrt((dx / big) ** 2 + (dy / big) ** 2 + (dz / big) ** 2)
-            r2 = max(r2, d)
+            radius = max(radius, d)
     out[0] = lo0
     out[1] = lo1
     out[2] = lo2
     out[3] = hi0
     out[4] = hi1
     out[5] = hi2
-    out[6] = r2              # (the largest distance itself)
+    out[6] = radius
     return count
 
 
@@ -206,11 +213,11 @@ def _view_extents(points, used, view, ortho, out):
     dmin = np.inf
     dmax = -np.inf
     for v in range(points.shape[0]):
+        if not _usable(points, used, v):
+            continue
         x = points[v, 0]
         y = points[v, 1]
         z = points[v, 2]
-        if used[v] == 0 or not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            continue
         ex = view[0, 0] * x + view[0, 1] * y + view[0, 2] * z + view[0, 3]
         ey = view[1, 0] * x + view[1, 1] * y + view[1, 2] * z + view[1, 3]
         ez = view[2, 0] * x + view[2, 1] * y + view[2, 2] * z + view[2, 3]

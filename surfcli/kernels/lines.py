@@ -23,7 +23,8 @@ import math
 import numpy as np
 
 from . import kernel
-from .resolve import _sample_color, _to_byte
+from .modes import MODE_FACE, MODE_VARYINGS
+from .resolve import _to_byte
 
 
 @kernel
@@ -184,9 +185,25 @@ def _resolve_lines(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, l
                         c0 = line[0] + q * (bg[0] - line[0])
                         c1 = line[1] + q * (bg[1] - line[1])
                         c2 = line[2] + q * (bg[2] - line[2])
+                    elif prim[sj, si] < 0:
+                        c0 = bg[0]
+                        c1 = bg[1]
+                        c2 = bg[2]
+                    elif mode == MODE_VARYINGS:
+                        c0 = vbuf[0, sj, si]
+                        c1 = vbuf[1, sj, si]
+                        c2 = vbuf[2, sj, si]
                     else:
-                        c0, c1, c2 = _sample_color(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg,
-                                                   sj, si)
+                        p = prim[sj, si]
+                        if mode == MODE_FACE:
+                            src = face_b if (p & 1) == 1 else face_f
+                            f = p >> 1
+                        else:
+                            src = const_b if (p & 1) == 1 else const_f
+                            f = 0
+                        c0 = src[f, 0]
+                        c1 = src[f, 1]
+                        c2 = src[f, 2]
                     r += c0
                     g += c1
                     b += c2

@@ -34,30 +34,34 @@ def _resolve(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, out, oy
             b = 0.0
             for sj in range(sy0 + jo * aa, sy0 + jo * aa + aa):
                 for si in range(sx0 + io * aa, sx0 + io * aa + aa):
-                    c0, c1, c2 = _sample_color(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, sj, si)
+                    # (kept inline, here and in lines._resolve_lines: as a shared
+                    # helper returning a tuple it runs many times slower in the
+                    # ahead-of-time build)
+                    p = prim[sj, si]
+                    if p < 0:
+                        c0 = bg[0]
+                        c1 = bg[1]
+                        c2 = bg[2]
+                    elif mode == MODE_VARYINGS:
+                        c0 = vbuf[0, sj, si]
+                        c1 = vbuf[1, sj, si]
+                        c2 = vbuf[2, sj, si]
+                    else:
+                        if mode == MODE_FACE:
+                            src = face_b if (p & 1) == 1 else face_f
+                            f = p >> 1
+                        else:
+                            src = const_b if (p & 1) == 1 else const_f
+                            f = 0
+                        c0 = src[f, 0]
+                        c1 = src[f, 1]
+                        c2 = src[f, 2]
                     r += c0
                     g += c1
                     b += c2
             out[j, i, 0] = _to_byte(r * inv)
             out[j, i, 1] = _to_byte(g * inv)
             out[j, i, 2] = _to_byte(b * inv)
-
-
-@kernel
-def _sample_color(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, sj, si):
-    """(r, g, b) of surface sample (sj, si): background, varyings, face or side colour."""
-    p = prim[sj, si]
-    if p < 0:
-        return bg[0], bg[1], bg[2]
-    if mode == MODE_VARYINGS:
-        return vbuf[0, sj, si], vbuf[1, sj, si], vbuf[2, sj, si]
-    if mode == MODE_FACE:
-        src = face_b if (p & 1) == 1 else face_f
-        f = p >> 1
-    else:
-        src = const_b if (p & 1) == 1 else const_f
-        f = 0
-    return src[f, 0], src[f, 1], src[f, 2]
 
 
 @kernel

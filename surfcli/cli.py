@@ -306,7 +306,8 @@ def _render_options(fn, default_output):
                      help="Write the rasterized triangles (.ply .obj .stl .tri), with Gouraud colours."),
         click.option("--timings", is_flag=True, help="Print 'stage: seconds' lines on stderr."),
         click.option("--stats", is_flag=True,
-                     help="Print 'name: count' lines on stderr: triangles, culled, clipped, drawn, fragments, "
+                     help="Print 'name: count' lines on stderr: triangles, culled, clipped, exact_clipped "
+                          "(clipped in exact arithmetic: crossing the view from very far), drawn, fragments, "
                           "vertices."),
         click.option("--threads", type=click.IntRange(1, MAX_THREADS), default=None,
                      help="Threads to use.  [default: every core, or $SURFCLI_THREADS]"),

@@ -287,29 +287,44 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target,
     culled = sum(r[1] for r in res)
     nclip = sum(r[2] for r in res)
 
-    # 3. clip the faces that cross a plane (rare: serial)
+    # 3. clip the faces that cross a plane (rare: serial); those that cross
+    # from so far away that float64 cannot place the crossing, exactly
+    from .kernels.codes import TRI_CLIP, TRI_EMPTY
+    exact = _far_faces(pos, M, faces, state, code, gx, gy)
+    if len(exact):
+        nclip -= int(np.count_nonzero(state[exact] == TRI_CLIP))
+        state[exact] = TRI_EMPTY
     sub_start = np.zeros(1, dtype=np.int64)
     n_sub = 0
-    if nclip:
+    if nclip or len(exact):
         K = var_f.shape[1]
         out_clip = np.empty((10 * nclip, 4), dtype=np.float64)
         out_f = np.empty((10 * nclip, K), dtype=np.float32)
         out_b = np.empty((10 * nclip, K), dtype=np.float32)
         sub_faces = np.empty((8 * nclip, 3), dtype=np.int32)
         sub_id = np.empty(8 * nclip, dtype=np.int32)
-        sub_start = np.empty(m + 1, dtype=np.int64)
-        nv, n_sub = kr._clip(faces, state, pos, M, var_f, var_b, gx, gy, n, out_clip, out_f, out_b,
-                             sub_faces, sub_id, sub_start)
+        sub_start = np.zeros(m + 1, dtype=np.int64)
+        nv = 0
+        if nclip:
+            nv, n_sub = kr._clip(faces, state, pos, M, var_f, var_b, gx, gy, n, out_clip, out_f, out_b,
+                                 sub_faces, sub_id, sub_start)
+        out_clip, out_f, out_b, sub_faces, sub_id = out_clip[:nv], out_f[:nv], out_b[:nv], sub_faces[:n_sub], \
+            sub_id[:n_sub]
+        if len(exact):
+            out_clip, out_f, out_b, sub_faces, sub_id, sub_start = _exact_clip(
+                pos, M, faces, exact, state, var_f, var_b, gx, gy, n, out_clip, out_f, out_b, sub_faces, sub_id)
+            nv, n_sub = len(out_clip), len(sub_faces)
+            nclip += len(exact)
         if n_sub:
             svn = np.empty((nv, 4), dtype=np.float64)
             coden = np.empty(nv, dtype=np.uint8)
-            kr._project(np.ascontiguousarray(out_clip[:nv]), np.eye(4), W, H, gx, gy, svn, coden, 0, nv)
+            kr._project(np.ascontiguousarray(out_clip), np.eye(4), W, H, gx, gy, svn, coden, 0, nv)
             sv = np.concatenate([sv, svn])
             same_back = var_b is var_f
-            var_f = np.concatenate([var_f, out_f[:nv]])
-            var_b = var_f if same_back else np.concatenate([var_b, out_b[:nv]])
+            var_f = np.concatenate([var_f, out_f])
+            var_b = var_f if same_back else np.concatenate([var_b, out_b])
             tri = np.concatenate([tri, np.empty((n_sub, 8), dtype=np.int32)])
-            d2, c2 = kr._setup_sub(np.ascontiguousarray(sub_faces[:n_sub]), np.ascontiguousarray(sub_id[:n_sub]),
+            d2, c2 = kr._setup_sub(np.ascontiguousarray(sub_faces), np.ascontiguousarray(sub_id),
                                    sv, W, H, cull, tri, m)
             drawn += d2
             culled += c2
@@ -358,8 +373,57 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target,
                                 rs["bg"], rs["aa"], rs["out"], rs["depth_out"])
 
     frags = workers.map(fill, [(t,) for t in lists if len(t)])
-    return {"triangles": m, "culled": culled, "clipped": nclip, "drawn": drawn,
+    return {"triangles": m, "culled": culled, "clipped": nclip, "exact_clipped": len(exact), "drawn": drawn,
             "fragments": int(sum(frags))}
+
+
+def _far_faces(pos, M, faces, state, code, gx, gy) -> np.ndarray:
+    """The faces to clip exactly (see surfcli.exactclip): marked for clipping, or with a corner
+    whose clip coordinates overflowed though its position is finite; and far from the view."""
+    from .kernels.codes import OUT_BAD, TRI_CLIP, W_MIN
+    candidates = np.flatnonzero(state == TRI_CLIP)
+    bad = np.flatnonzero(code == OUT_BAD)
+    if len(bad):
+        overflowed = np.zeros(len(pos), dtype=bool)
+        overflowed[bad[np.isfinite(pos[bad]).all(axis=1)]] = True
+        if overflowed.any():
+            touched = np.flatnonzero(overflowed[faces].any(axis=1))
+            candidates = np.union1d(candidates, touched)
+    if len(candidates) == 0:
+        return candidates
+    from .exactclip import far_faces
+    return far_faces(pos, M, faces, candidates, gx, gy, W_MIN)
+
+
+def _exact_clip(pos, M, faces, exact, state, var_f, var_b, gx, gy, n, out_clip, out_f, out_b, sub_faces, sub_id):
+    """Clip faces[exact] in exact arithmetic and merge the pieces with the float clipper's.
+
+    The new corners are numbered after the float clipper's (from n + len(out_clip));
+    the pieces of all faces are put back in face order, so that sub_start (m + 1,)
+    is again the CSR index of each face's pieces, and the faces that got pieces
+    are marked TRI_CLIP.  Returns the merged (out_clip, out_f, out_b, sub_faces,
+    sub_id, sub_start).
+    """
+    from .exactclip import clip_faces
+    from .kernels.codes import TRI_CLIP, W_MIN
+    clip_e, bary, sub_e, id_e, corner_face = clip_faces(pos, M, faces, exact, gx, gy, W_MIN)
+    corners = faces[corner_face]                                   # (v, 3) vertices each corner mixes
+
+    def mix(var):
+        return np.einsum("vj,vjk->vk", bary, var[corners].astype(np.float64)).astype(np.float32)
+
+    same_back = var_b is var_f
+    new_f = mix(var_f)
+    new_b = new_f if same_back else mix(var_b)
+    all_faces = np.concatenate([sub_faces.astype(np.int64), sub_e + n + len(out_clip)])
+    all_id = np.concatenate([sub_id.astype(np.int64), id_e])
+    order = np.argsort(all_id, kind="stable")
+    m = len(faces)
+    sub_start = np.zeros(m + 1, dtype=np.int64)
+    np.cumsum(np.bincount(all_id, minlength=m), out=sub_start[1:])
+    state[np.unique(id_e)] = TRI_CLIP
+    return (np.concatenate([out_clip, clip_e]), np.concatenate([out_f, new_f]), np.concatenate([out_b, new_b]),
+            all_faces[order].astype(np.int32), all_id[order].astype(np.int32), sub_start)
 
 
 def rasterize_lines(points, segments, depth, lbuf, matrix, half_width: float, cue=None,

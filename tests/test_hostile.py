@@ -995,22 +995,13 @@ STRESS = [
 ]
 
 
-# Known limitation (issue 4, open): a triangle whose corners lie 1e18 or more
-# world units away, seen slightly off its axis, crosses the near/far planes so
-# far from the view that float64 clipping (and the depth interpolation) cannot
-# place the visible part; nothing is drawn instead of the whole picture.  Never
-# garbage: the other assertions hold.  Strict, so a fix shows up at once.
-_PRECISION = pytest.mark.xfail(strict=True, reason="float64 clipping of triangles >= 1e18 away from the view")
-_KNOWN = {("enormous-1e18", "persp"), ("enormous-1e30", "persp"), ("enormous-1e30", "ortho"),
-          ("enormous-1e60", "persp"), ("enormous-1e60", "ortho")}
-STRESS_CASES = [pytest.param(*case, projection, id=f"{case[0]}-{projection}",
-                             marks=[_PRECISION] if (case[0], projection) in _KNOWN else [])
+STRESS_CASES = [pytest.param(*case, projection, id=f"{case[0]}-{projection}")
                 for case in STRESS for projection in ("persp", "ortho")]
 
 
 @pytest.mark.parametrize("name,vertices,faces,homog,projection", STRESS_CASES)
 def test_rasterizer_stress(name, vertices, faces, homog, projection):
-    """Coverage must match the analytic model on every unambiguous pixel (see _KNOWN)."""
+    """Coverage must match the analytic model on every unambiguous pixel."""
     proj = PERSP if projection == "persp" else ORTHO
     cam = Camera(W, H, VIEW, proj)
     v = np.array(vertices, float)
@@ -1031,8 +1022,7 @@ def test_rasterizer_stress(name, vertices, faces, homog, projection):
     assert ((color == 0).all(-1) | (color == 255).all(-1)).all(), "pixels of a colour no triangle has"
     np.testing.assert_array_equal(np.isfinite(frame.depth), drawn)
     assert not (drawn & ~covered & definite).any(), f"{name}: drew where nothing is"
-    if np.abs(v).max() < 1e300:         # at the float limits themselves a render may draw less
-        assert not (~drawn & covered & definite).any(), f"{name}: missed covered pixels"
+    assert not (~drawn & covered & definite).any(), f"{name}: missed covered pixels"
     d = frame.depth[drawn]
     assert np.isfinite(d).all() and (d > 0).all()        # in front of the eye
 

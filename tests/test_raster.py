@@ -30,6 +30,10 @@ from reference import (
     snap,
 )
 
+# the clipping tests run twice: through the kernels' float clipper, and with
+# every face that needs clipping sent through the exact one (surfcli.exactclip)
+CLIPPERS = pytest.mark.parametrize("rasterize", ["float", "exact"], indirect=True)
+
 DEPTH_RTOL = 1e-5
 DEPTH_ATOL = 1e-6
 VAR_RTOL = 1e-4
@@ -725,6 +729,7 @@ def compare_analytic(res, clip, faces, var, W, H, face_ids=None, delta=0.02, min
     return union
 
 
+@CLIPPERS
 def test_near_plane_crossing_triangle_is_clipped(rasterize):
     W, H = 64, 48
     P = perspective(70, W / H, 0.5, 20)
@@ -746,6 +751,7 @@ def test_near_plane_crossing_triangle_is_clipped(rasterize):
         assert res.depth[res.prim >= 0].min() < -0.9
 
 
+@CLIPPERS
 def test_far_plane_crossing_triangle_is_clipped(rasterize):
     W, H = 48, 32
     P = perspective(60, W / H, 0.5, 10)
@@ -759,6 +765,7 @@ def test_far_plane_crossing_triangle_is_clipped(rasterize):
     assert res.depth[res.prim >= 0].max() > 0.9
 
 
+@CLIPPERS
 def test_fully_behind_camera_draws_nothing(rasterize):
     W, H = 32, 32
     P = perspective(90, 1.0, 0.1, 10)
@@ -795,6 +802,7 @@ def box_mesh(lo=-1.0, hi=1.0):
     return V, F
 
 
+@CLIPPERS
 @pytest.mark.parametrize("case", ["centred-square", "offcentre", "wide"])
 def test_camera_inside_cube(rasterize, case):
     if case == "centred-square":
@@ -825,6 +833,7 @@ def test_camera_inside_cube(rasterize, case):
                                err_msg=f"{case}: depth is not the ray/cube hit")
 
 
+@CLIPPERS
 @pytest.mark.parametrize("seed", range(30))
 def test_random_w_nonpositive_vs_analytic(rasterize, seed):
     """Random eye-space triangles, many with vertices behind the eye or beyond far."""
@@ -847,6 +856,7 @@ def test_random_w_nonpositive_vs_analytic(rasterize, seed):
         compare_analytic(res, clip, np.array([order]), var, W, H, min_checked=0)
 
 
+@CLIPPERS
 def test_vertex_at_eye_w_zero(rasterize):
     W, H = 32, 32
     P = perspective(90, 1.0, 0.1, 10)
@@ -875,6 +885,7 @@ def test_vertex_at_eye_w_zero(rasterize):
         compare_analytic(res, odd, np.array([f]), None, W, H, min_checked=0)
 
 
+@CLIPPERS
 def test_nonfinite_clip_coordinates_do_not_crash(rasterize):
     W, H = 24, 16
     good = clip_from_pixels([2.0, 20.0, 10.0], [2.0, 3.0, 14.0], z_ndc=0.3, width=W, height=H)
@@ -901,6 +912,7 @@ def test_nonfinite_clip_coordinates_do_not_crash(rasterize):
 HUGE = [1e6, 1e30]
 
 
+@CLIPPERS
 @pytest.mark.parametrize("s", HUGE)
 @pytest.mark.parametrize("w", [1.0, 2.5])
 @pytest.mark.parametrize("split", [0, 1, 2])
@@ -920,6 +932,7 @@ def test_huge_quad_fills_screen(rasterize, s, w, split):
         np.testing.assert_allclose(res.depth, z, rtol=1e-6)
 
 
+@CLIPPERS
 @pytest.mark.parametrize("s", HUGE)
 @pytest.mark.parametrize("w", [1.0, 2.5])
 def test_huge_single_triangle_fills_screen(rasterize, s, w):
@@ -936,6 +949,7 @@ def test_huge_single_triangle_fills_screen(rasterize, s, w):
     assert np.all(res.count == 1) and np.all(res.prim == 1), f"s={s} w={w}: stats {res.stats}"
 
 
+@CLIPPERS
 @pytest.mark.parametrize("s", HUGE)
 def test_huge_triangles_crossing_screen_vs_analytic(rasterize, s):
     W, H = 32, 32
@@ -949,6 +963,7 @@ def test_huge_triangles_crossing_screen_vs_analytic(rasterize, s):
         compare_analytic(res, clip, np.array([[0, 1, 2]]), None, W, H, min_checked=0)
 
 
+@CLIPPERS
 @pytest.mark.parametrize("s", [50.0, 500.0, 5000.0])
 def test_guard_band_keeps_coverage_exact(rasterize, s):
     """Large (guard-band sized) triangles match the exact reference pixel for pixel."""

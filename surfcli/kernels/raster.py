@@ -46,21 +46,8 @@ SUBPIXEL_BITS = 8
 SUBPIXEL = 1 << SUBPIXEL_BITS          # 256 fixed-point units per pixel
 HALF = SUBPIXEL // 2
 
-# outcode bits
-OUT_NEAR = 1
-OUT_FAR = 2
-OUT_LEFT = 4
-OUT_RIGHT = 8
-OUT_BOTTOM = 16
-OUT_TOP = 32
-OUT_BAD = 64                            # non-finite coordinates
-OUT_W = 128                             # w < W_MIN: cannot be projected (e.g. the eye itself)
-W_MIN = 1e-100
-
-# triangle-state values written by _setup
-TRI_EMPTY = 0
-TRI_DRAW = 1
-TRI_CLIP = 2
+from .codes import (OUT_BAD, OUT_BOTTOM, OUT_FAR, OUT_LEFT, OUT_NEAR, OUT_RIGHT, OUT_TOP,  # noqa: F401
+                    OUT_W, TRI_CLIP, TRI_DRAW, TRI_EMPTY, W_MIN)
 
 CULL_NONE = 0
 CULL_BACK = 1

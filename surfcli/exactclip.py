@@ -79,17 +79,14 @@ def _outcodes(clip: np.ndarray, scale: np.ndarray, gx: float, gy: float, w_min: 
     return code
 
 
-def far_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, candidates: np.ndarray,
-              gx: float, gy: float, w_min: float) -> np.ndarray:
-    """Indices (into faces) of the candidate faces that cross a clip plane from very far away.
+def _far(pos: np.ndarray, matrix: np.ndarray, prims: np.ndarray, gx: float, gy: float, w_min: float):
+    """(far (c,) bool, size (c,) float64) of primitives prims (c, k) (indices into pos).
 
-    candidates (c,) int: the faces to look at (those the float setup marked for
-    clipping, and those with a corner whose clip coordinates overflowed).
+    A primitive is far when it is neither wholly inside nor wholly outside one
+    clip plane, and its largest clip coordinate (size, inf on overflow) is
+    more than FAR_RATIO times the least w its visible part can have.
     """
-    if len(candidates) == 0:
-        return np.zeros(0, dtype=np.int64)
-    corners = faces[candidates]                        # (c, 3)
-    used, inverse = np.unique(corners, return_inverse=True)
+    used, inverse = np.unique(prims, return_inverse=True)
     world = pos[used]
     finite = np.isfinite(world).all(axis=1)
     clip, scale = _scaled_clip(np.where(finite[:, None], world, 0.0), matrix)
@@ -97,21 +94,103 @@ def far_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, candidates
     with np.errstate(over="ignore", invalid="ignore"):
         size = np.abs(clip).max(axis=1) / scale        # inf where m @ p overflows float64
         w = clip[:, 3] / scale
-    inverse = inverse.reshape(-1, 3)
-    union = code[inverse[:, 0]] | code[inverse[:, 1]] | code[inverse[:, 2]]
-    inter = code[inverse[:, 0]] & code[inverse[:, 1]] & code[inverse[:, 2]]
+    inverse = inverse.reshape(prims.shape)
+    union = np.bitwise_or.reduce(code[inverse], axis=1)
+    inter = np.bitwise_and.reduce(code[inverse], axis=1)
     biggest = size[inverse].max(axis=1)
-    # the clipped polygon's w is at least the near plane's, and at least the
-    # corners' smallest when all are in front of the eye
+    # the clipped part's w is at least the near plane's, and at least the
+    # corners' least when all are in front of the eye
     w_least = w[inverse].min(axis=1)
     view = np.maximum(near_w(matrix), np.where(w_least > 0, w_least, 0.0))
     ok = finite[inverse].all(axis=1)
-    far = ok & (union != 0) & (inter == 0) & ~(biggest <= FAR_RATIO * view)
+    return ok & (union != 0) & (inter == 0) & ~(biggest <= FAR_RATIO * view), biggest
+
+
+def far_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, candidates: np.ndarray,
+              gx: float, gy: float, w_min: float) -> np.ndarray:
+    """Indices (into faces) of the candidate faces that cross a clip plane from very far away.
+
+    candidates (c,) int: the faces to look at (those the float setup marked for
+    clipping, and those with a corner whose clip coordinates overflowed).  At
+    most MAX_EXACT_FACES, the farthest first.
+    """
+    if len(candidates) == 0:
+        return np.zeros(0, dtype=np.int64)
+    far, biggest = _far(pos, matrix, faces[candidates], gx, gy, w_min)
     chosen = candidates[far]
     if len(chosen) > MAX_EXACT_FACES:
         order = np.argsort(-biggest[far], kind="stable")[:MAX_EXACT_FACES]
         chosen = np.sort(chosen[order])
     return chosen
+
+
+def _fractions(values) -> list:
+    return [Fraction(float(e)) for e in values]
+
+
+def _exact_clip_coords(m, p) -> tuple:
+    """m @ p exactly: m 4 rows of 4 Fractions, p 4 Fractions."""
+    return tuple(sum((row[j] * p[j] for j in range(4)), Fraction(0)) for row in m)
+
+
+def split_far_segments(points: np.ndarray, segments: np.ndarray, matrix: np.ndarray, gx: float, gy: float,
+                       values: np.ndarray):
+    """Replace every far segment by its part inside the clip volume, clipped exactly.
+
+    points (n, 3) float64 world, segments (s, 2) int32, values (n,) float64 a
+    value per point (interpolated along the segment, as the line kernel does).
+    The clipped ends are new points (world space, rounded from the exact
+    crossing); a far segment with nothing inside is dropped.  Returns
+    (points, segments, values), the inputs themselves when no segment is far.
+    At most MAX_EXACT_FACES segments are clipped, the farthest first.
+    """
+    if len(segments) == 0:
+        return points, segments, values
+    m = np.asarray(matrix, dtype=np.float64)
+    # cheap bound first: no clip coordinate can be far unless some point is big
+    with np.errstate(over="ignore", invalid="ignore"):
+        bound = (np.abs(m[:, :3]).sum(axis=1) * np.nanmax(np.abs(points), initial=0.0) + np.abs(m[:, 3])).max()
+    if bound <= FAR_RATIO * near_w(m):
+        return points, segments, values
+    far, biggest = _far(points, m, segments, gx, gy, 0.0)
+    chosen = np.flatnonzero(far)
+    if len(chosen) == 0:
+        return points, segments, values
+    if len(chosen) > MAX_EXACT_FACES:
+        chosen = np.sort(chosen[np.argsort(-biggest[chosen], kind="stable")[:MAX_EXACT_FACES]])
+    mf = [_fractions(row) for row in m]
+    fgx, fgy = Fraction(gx), Fraction(gy)
+    new_points, new_values, keep = [], [], np.ones(len(segments), dtype=bool)
+    new_segments = segments.copy()
+    for s in chosen:
+        a, b = (int(i) for i in segments[s])
+        pa, pb = _fractions(points[a]) + [Fraction(1)], _fractions(points[b]) + [Fraction(1)]
+        ca, cb = _exact_clip_coords(mf, pa), _exact_clip_coords(mf, pb)
+        t0, t1 = Fraction(0), Fraction(1)
+        for plane in range(6):             # Liang-Barsky on the segment's parameter
+            da = _plane_distance(plane, ca, fgx, fgy, 0)
+            db = _plane_distance(plane, cb, fgx, fgy, 0)
+            if da < 0 and db < 0:
+                t0, t1 = Fraction(1), Fraction(0)
+                break
+            if da < 0:
+                t0 = max(t0, da / (da - db))
+            elif db < 0:
+                t1 = min(t1, da / (da - db))
+        try:
+            ends = [[float(u + t * (v - u)) for u, v in zip(pa[:3], pb[:3])] for t in (t0, t1)]
+        except OverflowError:
+            ends = None
+        if t0 >= t1 or ends is None:
+            keep[s] = False
+            continue
+        va, vb = Fraction(float(values[a])), Fraction(float(values[b]))
+        new_segments[s] = (len(points) + len(new_points), len(points) + len(new_points) + 1)
+        new_points += ends
+        new_values += [float(va + t * (vb - va)) for t in (t0, t1)]
+    points = np.concatenate([points, np.array(new_points, dtype=np.float64).reshape(-1, 3)])
+    values = np.concatenate([values, np.array(new_values, dtype=np.float64)])
+    return points, np.ascontiguousarray(new_segments[keep]), values
 
 
 def _plane_distance(plane: int, c, gx, gy, w_min):
@@ -193,7 +272,7 @@ def clip_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, chosen: n
     corners, sub_face_id (s,) int64 face of each piece, corner_face (v,) int64
     face of each corner), pieces in the order of chosen.
     """
-    m = [[Fraction(float(e)) for e in row] for row in np.asarray(matrix, dtype=np.float64)]
+    m = [_fractions(row) for row in np.asarray(matrix, dtype=np.float64)]
     fgx, fgy, fw = Fraction(gx), Fraction(gy), Fraction(w_min)
     corners: list = []
     weights: list = []
@@ -206,8 +285,8 @@ def clip_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, chosen: n
         for v in faces[f]:
             v = int(v)
             if v not in cache:
-                p = [Fraction(float(e)) for e in pos[v]] + ([Fraction(1)] if pos.shape[1] == 3 else [])
-                cache[v] = tuple(sum((row[j] * p[j] for j in range(4)), Fraction(0)) for row in m)
+                p = _fractions(pos[v]) + ([Fraction(1)] if pos.shape[1] == 3 else [])
+                cache[v] = _exact_clip_coords(m, p)
             clip.append(cache[v])
         poly = _clip_polygon(clip, fgx, fgy, fw)
         rounded = []

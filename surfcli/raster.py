@@ -257,13 +257,17 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     return target
 
 
+def _guard_band(W: int, H: int) -> tuple[float, float]:
+    """Guard-band half-widths in NDC units: about 2**18 samples beyond the buffer's edge each way."""
+    return max(1.0, float(1 << 19) / W), max(1.0, float(1 << 19) / H)
+
+
 def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target, workers,
          tile_w=None, tile_h=None, resolve=None):
     n = len(pos)
     m = len(faces)
     T = workers.threads
-    gx = max(1.0, float(1 << 19) / W)
-    gy = max(1.0, float(1 << 19) / H)
+    gx, gy = _guard_band(W, H)
 
     # 1. vertices -> snapped screen positions and outcodes
     sv = np.empty((n, 4), dtype=np.float64)
@@ -451,5 +455,8 @@ def rasterize_lines(points, segments, depth, lbuf, matrix, half_width: float, cu
     if cue.shape != (len(pos),):
         raise ValueError("cue must have one value per point")
     H, W = depth.shape
+    # segments that cross the view from very far are clipped exactly first (see surfcli.exactclip)
+    from .exactclip import split_far_segments
+    pos, seg, cue = split_far_segments(pos, seg, matrix, *_guard_band(W, H), cue)
     return int(registry.get()._raster_lines(pos, np.ascontiguousarray(matrix, dtype=np.float64), seg, cue,
                                             int(W), int(H), float(half_width), depth, lbuf, bool(depth_test)))

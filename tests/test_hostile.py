@@ -976,6 +976,18 @@ STRESS = [
     ("enormous-1e18", [(-1e18, -1e18, 0), (1e18, -1e18, 0), (0, 1e18, 0)], [[0, 1, 2]], ENORMOUS_ORACLE),
     ("enormous-1e30", [(-1e30, -1e30, 0), (1e30, -1e30, 0), (0, 1e30, 0)], [[0, 1, 2]], ENORMOUS_ORACLE),
     ("enormous-1e60", [(-1e60, -1e60, 0), (1e60, -1e60, 0), (0, 1e60, 0)], [[0, 1, 2]], ENORMOUS_ORACLE),
+    # the same, tilted (the plane z = x / 2), raised (z = 1) and upright (x = 0.5): corners exact in float64
+    ("enormous-tilted-1e18", [(-1e18, -1e18, -5e17), (1e18, -1e18, 5e17), (0, 1e18, 0)], [[0, 1, 2]],
+     [_hom([(-1e4, -1e4, -5e3), (1e4, -1e4, 5e3), (0, 1e4, 0)])]),
+    ("enormous-tilted-1e60", [(-1e60, -1e60, -5e59), (1e60, -1e60, 5e59), (0, 1e60, 0)], [[0, 1, 2]],
+     [_hom([(-1e4, -1e4, -5e3), (1e4, -1e4, 5e3), (0, 1e4, 0)])]),
+    ("enormous-raised-1e30", [(-1e30, -1e30, 1), (1e30, -1e30, 1), (0, 1e30, 1)], [[0, 1, 2]],
+     [_hom([(-1e4, -1e4, 1), (1e4, -1e4, 1), (0, 1e4, 1)])]),
+    ("enormous-upright-1e40", [(0.5, -1e40, -1e40), (0.5, 1e40, -1e40), (0.5, 0, 1e40)], [[0, 1, 2]],
+     [_hom([(0.5, -1e4, -1e4), (0.5, 1e4, -1e4), (0.5, 0, 1e4)])]),
+    ("enormous-quad-1e50", [(-1e50, -1e50, 0), (1e50, -1e50, 0), (1e50, 1e50, 0), (-1e50, 1e50, 0)],
+     [[0, 1, 2], [0, 2, 3]], [_hom([(-1e4, -1e4, 0), (1e4, -1e4, 0), (1e4, 1e4, 0)]),
+                              _hom([(-1e4, -1e4, 0), (1e4, 1e4, 0), (-1e4, 1e4, 0)])]),
     ("to-infinity-1e20", [(0, 0, 0), (0, 1, 0), (1e20, 0, 0)], [[0, 1, 2]],
      [[[0, 0, 0, 1], [0, 1, 0, 1], [1, 0, 0, 0]]]),
     ("to-infinity-1e300", [(0, 0, 0), (0, 1, 0), (1e300, 0, 0)], [[0, 1, 2]],
@@ -1037,3 +1049,90 @@ def test_stress_gouraud_and_aa_have_no_garbage():
         assert frame.color.dtype == np.uint8 and frame.color.shape == (H, W, 3)
         assert np.isfinite(frame.depth[np.isfinite(frame.depth)]).all()
         assert (frame.color != (255, 0, 255)).any(axis=-1).all()      # the big triangle is everywhere
+
+
+# far triangles through the whole pipeline: clipped exactly (surfcli.exactclip)
+HUGE_PLANE = np.array([(-1e30, -1e30, 0), (1e30, -1e30, 0), (0, 1e30, 0)])     # z = 0, corners 1e30 away
+SMALL_PLANE = HUGE_PLANE / 1e26                                                # the same plane, 1e4 across
+
+
+def _far_and_small(**options):
+    cam = Camera(W, H, VIEW, PERSP)
+    far = surfcli.render_mesh(Mesh(HUGE_PLANE, [[0, 1, 2]]), camera=cam, **options)
+    small = surfcli.render_mesh(Mesh(SMALL_PLANE, [[0, 1, 2]]), camera=cam, **options)
+    assert far.stats["exact_clipped"] == 1 and small.stats["exact_clipped"] == 0
+    return far, small
+
+
+@pytest.mark.parametrize("shade", ["gouraud", "flat"])
+@pytest.mark.parametrize("aa", [1, 3])
+def test_far_triangle_looks_like_a_small_one_in_its_plane(shade, aa):
+    """Lit, supersampled, with a depth map: the same picture as the 1e4 triangle in the same plane."""
+    far, small = _far_and_small(aa=aa, shade=shade)
+    assert np.abs(far.color.astype(int) - small.color).max() <= 1
+    np.testing.assert_array_equal(np.isfinite(far.depth), np.isfinite(small.depth))
+    drawn = np.isfinite(small.depth)
+    assert drawn.sum() > 200
+    np.testing.assert_allclose(far.depth[drawn], small.depth[drawn], rtol=1e-5)
+
+
+def test_far_triangle_interpolates_its_vertex_colours():
+    """The visible part lies at barycentrics (1/4, 1/4, 1/2) of the corners, to 1e-28."""
+    rgba = np.array([[255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 255, 255]], np.uint8)
+    cam = Camera(W, H, VIEW, PERSP)
+    frame = surfcli.render_mesh(Mesh(HUGE_PLANE, [[0, 1, 2]], colors=rgba), camera=cam, aa=1, shade="none")
+    drawn = np.isfinite(frame.depth)
+    assert drawn.sum() > 200
+    assert np.abs(frame.color[drawn].astype(int) - (64, 64, 128)).max() <= 1
+
+
+@pytest.mark.parametrize("cull", ["back", "front"])
+@pytest.mark.parametrize("hidden", ["zbuffer", "painter", "none"])
+def test_far_triangle_culls_by_its_facing(cull, hidden):
+    """Seen from above (+z), the counter-clockwise plane is front-facing: culled only with cull=front."""
+    far, small = _far_and_small(aa=1, shade="none", color=(0, 0, 0), cull=cull, hidden=hidden)
+    np.testing.assert_array_equal(far.color, small.color)
+    assert (far.color == 0).all(-1).any() == (cull == "back")
+    assert far.stats["culled"] >= (cull == "front")
+
+
+def test_far_quad_is_watertight():
+    """Two far triangles sharing the diagonal through the view cover every pixel of the plane once."""
+    from surfcli.raster import rasterize
+    quad = np.array([(-1e40, -1e40, 0), (1e40, -1e40, 0), (1e40, 1e40, 0), (-1e40, 1e40, 0)])
+    for faces in ([[0, 1, 2], [0, 2, 3]], [[0, 1, 3], [1, 2, 3]]):
+        res = rasterize(quad, faces, W, H, matrix=PERSP @ VIEW, count=True)
+        assert res.stats["exact_clipped"] == 2
+        covered, definite = _oracle(PERSP, [_hom([(-1e4, -1e4, 0), (1e4, -1e4, 0), (1e4, 1e4, 0), (-1e4, 1e4, 0)])[:3],
+                                           _hom([(-1e4, -1e4, 0), (1e4, 1e4, 0), (-1e4, 1e4, 0)])])
+        assert res.count.max() == 1, "the two halves overlap"
+        assert not ((res.count == 0) & covered & definite).any(), "a crack between the halves"
+        assert (res.count == 1).sum() >= (covered & definite).sum() > 200
+
+
+def test_far_lines_are_clipped_exactly():
+    """The wireframe of a far triangle draws its edge through the view where the 1e4 one does."""
+    base = np.array([(-1, 0, 0), (1, 0, 0), (0, 1, 0)])
+    cam = Camera(64, 48, VIEW, perspective(60, 64 / 48, 0.5, 50))
+    red = []
+    for s in (1e4, 1e20, 1e45):
+        frame = surfcli.render_mesh(Mesh(base * s, [[0, 1, 2]]), camera=cam, aa=1, shade="none",
+                                    style="wireframe", line_color=(1, 0, 0), hide_lines=False)
+        red.append((frame.color == (255, 0, 0)).all(-1))
+    assert red[0].sum() > 40
+    np.testing.assert_array_equal(red[1], red[0])
+    np.testing.assert_array_equal(red[2], red[0])
+
+
+def test_far_faces_beyond_the_cap_are_bounded(monkeypatch):
+    """Past MAX_EXACT_FACES far faces, the farthest are clipped exactly and the rest by the float clipper."""
+    import surfcli.exactclip as exactclip
+    monkeypatch.setattr(exactclip, "MAX_EXACT_FACES", 2)
+    scales = [1e20, 1e40, 1e30, 1e50, 1e25]
+    v = np.vstack([HUGE_PLANE / 1e30 * s for s in scales])
+    f = np.arange(len(v)).reshape(-1, 3)
+    from surfcli.raster import rasterize
+    res = rasterize(v, f, W, H, matrix=PERSP @ VIEW)
+    assert res.stats["exact_clipped"] == 2 and res.stats["clipped"] == 5
+    drawn = set(np.unique(res.prim[res.prim >= 0]) // 2)
+    assert drawn & {1, 3} and drawn <= set(range(5))          # the exactly clipped ones show

@@ -66,8 +66,10 @@ class Camera:
     def eye_depth(self, ndc_z: np.ndarray) -> np.ndarray:
         """(H, W) float32 NDC depth at pixel centres -> distance along the view axis (-z_eye).
 
-        Pixels holding +inf (nothing drawn) stay +inf.  Works for any
-        invertible projection by unprojecting each pixel centre.
+        Pixels holding +inf (nothing drawn) stay +inf; a drawn pixel's depth
+        beyond float32's range (a scene more than 3.4e38 units away) is
+        saturated at the largest float32, so finite depth always means drawn.
+        Works for any invertible projection by unprojecting each pixel centre.
         """
         h, w = ndc_z.shape
         out = np.full((h, w), np.inf, dtype=np.float32)
@@ -81,7 +83,9 @@ class Camera:
         # eye = inv @ (x, y, z, 1); only rows 2 and 3 are needed
         ez = inv[2, 0] * x + inv[2, 1] * y + inv[2, 2] * z + inv[2, 3]
         ew = inv[3, 0] * x + inv[3, 1] * y + inv[3, 2] * z + inv[3, 3]
-        out[jj, ii] = (-ez / ew).astype(np.float32)
+        limit = float(np.finfo(np.float32).max)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            out[jj, ii] = np.clip(-ez / ew, -limit, limit).astype(np.float32)
         return out
 
     def to_dict(self) -> dict:

@@ -658,6 +658,12 @@ def test_mesh_at_scales_near_the_float_limits_renders(scale, ortho):
     got = surfcli.render_mesh(Mesh(base * scale, faces), size=(32, 24), aa=1, shade="flat", ortho=ortho)
     assert (ref.color != 255).any()
     np.testing.assert_array_equal(got.color, ref.color)
+    drawn = np.isfinite(ref.depth)
+    np.testing.assert_array_equal(np.isfinite(got.depth), drawn)       # beyond float32: saturated, not inf
+    limit = np.finfo(np.float32)
+    expected = np.clip(ref.depth[drawn].astype(np.float64) * scale, 0, limit.max)
+    normal = expected > limit.tiny
+    np.testing.assert_allclose(got.depth[drawn][normal], expected[normal], rtol=1e-5)
 
 
 @pytest.mark.parametrize("offset", [1e16, 1e100, 1e308])

@@ -341,3 +341,47 @@ def test_cli_render_mutated_real_files(workdir, case):
     _check_run(res, out)
     if res.exit_code:
         assert res.exit_code == 1 and path.name in res.stderr
+
+
+# ---------------------------------------------------------------------------
+# far triangles: random planes through the origin, corners 2^k times a small
+# integer triangle around it (exact in float64), random eyes; the picture must
+# be the analytic one of the same triangle at a size double precision handles
+
+_small_int = st.integers(-8, 8)
+
+
+@st.composite
+def far_scene(draw):
+    c0 = np.array([draw(_small_int) for _ in range(3)], float)
+    c1 = np.array([draw(_small_int) for _ in range(3)], float)
+    a, b = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    corners = np.array([c0, c1, -(a * c0 + b * c1)])               # the origin is inside, at weights (a, b, 1)
+    area = np.linalg.norm(np.cross(corners[1] - corners[0], corners[2] - corners[0]))
+    assume(area > 1.0)
+    direction = np.array([draw(st.floats(-1, 1)) for _ in range(3)])
+    assume(np.linalg.norm(direction) > 0.2)
+    eye = direction / np.linalg.norm(direction) * draw(st.floats(2.0, 8.0))
+    target = np.array([draw(st.floats(-0.5, 0.5)) for _ in range(3)])
+    return corners, draw(st.integers(60, 480)), eye, target, draw(st.booleans())
+
+
+@FUZZ
+@given(far_scene())
+def test_far_triangles_match_the_analytic_picture(scene):
+    from reference import definite_cover
+    from surfcli.camera import Camera, look_at, orthographic, perspective
+    from surfcli.mesh import Mesh
+    corners, k, eye, target, ortho = scene
+    W, H = 24, 18
+    up = (0, 0, 1) if abs(eye[2]) < 0.9 * np.linalg.norm(eye) else (0, 1, 0)
+    view = look_at(eye, target, up)
+    proj = orthographic(4.0, 3.0, 0.5, 50) if ortho else perspective(60, W / H, 0.5, 50)
+    frame = surfcli.render_mesh(Mesh(np.ldexp(corners, k), [[0, 1, 2]]), camera=Camera(W, H, view, proj),
+                                aa=1, shade="none", color=(0, 0, 0))
+    # the same plane, corners 2^20 times the integer ones: contains the view's footprint, and float64 is exact enough
+    oracle = np.c_[np.ldexp(corners, 20), np.ones(3)]
+    covered, definite, _, _, _ = definite_cover((proj @ view @ oracle.T).T, W, H)
+    drawn = np.isfinite(frame.depth)
+    assert ((frame.color == 0).all(-1) == drawn).all() and ((frame.color == 255).all(-1) == ~drawn).all()
+    assert not ((drawn != covered) & definite).any(), f"k={k}: {((drawn != covered) & definite).sum()} pixels wrong"

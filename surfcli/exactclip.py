@@ -19,9 +19,9 @@ triangles that share an edge get the very same clipped corners on it
 (watertight across shared edges, like the float clipper).
 
 :func:`far_faces` picks the faces that need this (from outcodes and corner
-magnitudes, vectorised); :func:`clip_faces` clips them.  Both are plain
-Python and numpy: these faces are rare, and each costs well under a
-millisecond.
+magnitudes, vectorised); :func:`clip_faces` clips them, and
+:func:`split_far_segments` does both for line segments.  Plain Python and
+numpy: such faces are rare, and each costs about half a millisecond.
 """
 
 from __future__ import annotations
@@ -229,8 +229,9 @@ def _clip_polygon(clip, gx, gy, w_min):
             if d1 >= 0:
                 c, bary, on = poly[k]
                 out.append((c, bary, on | {plane} if d1 == 0 else on))
-            if (d1 >= 0) != (d2 >= 0):
-                # the crossing, from the inside end (exact, so either end gives the same point)
+            if (d1 >= 0) != (d2 >= 0) and d1 != 0 and d2 != 0:
+                # the crossing (an inside end on the plane is the crossing itself, kept as it is);
+                # exact, so it is the same point whichever end it is computed from
                 a, b, da, db = (k, k2, d1, d2) if d1 >= 0 else (k2, k, d2, d1)
                 t = da / (da - db)
                 ca, ba, on_a = poly[a]

@@ -62,7 +62,7 @@ def new_target(width: int, height: int, n_varyings: int = 0, count: bool = False
         prim=np.full((height, width), -1, dtype=np.int32),
         planes=np.zeros((n_varyings, height, width), dtype=np.float32),
         count=np.zeros((height, width), dtype=np.int32) if count else None,
-        stats={"triangles": 0, "culled": 0, "clipped": 0, "drawn": 0, "fragments": 0},
+        stats={"triangles": 0, "culled": 0, "clipped": 0, "exact_clipped": 0, "drawn": 0, "fragments": 0},
     )
 
 

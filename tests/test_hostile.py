@@ -1142,3 +1142,20 @@ def test_far_faces_beyond_the_cap_are_bounded(monkeypatch):
     assert res.stats["exact_clipped"] == 2 and res.stats["clipped"] == 5
     drawn = set(np.unique(res.prim[res.prim >= 0]) // 2)
     assert drawn & {1, 3} and drawn <= set(range(5))          # the exactly clipped ones show
+
+
+def test_far_ground_plane_from_a_file_renders_through_the_cli(runner, tmp_path):
+    """A PLY ground plane with corners 1e30 away, seen through a camera file: drawn, and counted."""
+    cam = tmp_path / "cam.json"
+    cam.write_text(Camera(W, H, VIEW, PERSP).to_json())
+    pictures = {}
+    for name, plane in (("far", HUGE_PLANE), ("small", SMALL_PLANE)):
+        mesh = tmp_path / f"{name}.ply"
+        mesh.write_bytes(_ply(plane, [[0, 1, 2]]))
+        out = tmp_path / f"{name}.png"
+        res = invoke(runner, "render", mesh, "--camera", cam, "--up", "z", "--aa", "1", "--stats", "-o", out)
+        ok(res)
+        assert f"exact_clipped: {int(name == 'far')}" in res.stderr.splitlines()
+        pictures[name] = png(out)
+    assert (pictures["small"] != 255).any(axis=-1).sum() > 200
+    assert np.abs(pictures["far"].astype(int) - pictures["small"]).max() <= 1

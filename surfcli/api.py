@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import Camera
-from .mesh import Mesh, MeshError
+from .mesh import DEFAULT_CREASE, Mesh, MeshError
 from .render import Frame, RenderSettings, format_bytes, render
 
 MAX_GRID_POINTS = 50_000_000     # samples of one tessellation, before any budget check
@@ -270,19 +270,24 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), *
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
-def load(path, up: str = "auto") -> Mesh:
-    """Load a mesh file (OBJ, STL, PLY, OFF, glTF/GLB, .tri) into a world-space, Z-up Mesh."""
+def load(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> Mesh:
+    """Load a mesh file (OBJ, STL, PLY, OFF, glTF/GLB, .tri) into a world-space, Z-up Mesh.
+
+    crease: for files without vertex normals, the angle in degrees below which
+    edges are smoothed over (see :func:`surfcli.mesh.crease_normals`); None
+    keeps the file's vertices as they are.
+    """
     from .sources.meshfile import load_mesh
-    return load_mesh(path, up=up)
+    return load_mesh(path, up=up, crease=crease)
 
 
-def render_file(path, up: str = "auto", **options) -> Frame:
+def render_file(path, up: str = "auto", crease: float | None = DEFAULT_CREASE, **options) -> Frame:
     """Render a mesh file (any format :func:`load` reads)."""
     settings = settings_from(**options)
     preflight(settings)
     jit = _warm()
     t = time.perf_counter()
-    mesh = load(path, up)
+    mesh = load(path, up, crease)
     return _timed_render(mesh, settings, "load", time.perf_counter() - t, jit)
 
 

@@ -600,11 +600,21 @@ def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
          check=check)
 
 
+CREASE = 60.0           # degrees; surfcli.mesh.DEFAULT_CREASE (not imported: --help stays light)
+
+
+def _crease(value, param, ctx):
+    if not 0.0 <= value <= 180.0:
+        raise click.BadParameter(f"{value:g} is not an angle from 0 to 180 degrees", ctx=ctx, param=param)
+    return value
+
+
 RENDER_EPILOG = """\b
 Examples:
   surfcli render bunny.ply -o bunny.png
   surfcli render Duck.glb --up y --azimuth 30 --elevation 20
   surfcli render fandisk.obj --shade flat --size 1920x1080
+  surfcli render part.stl --crease 30
 
 Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri list.
 --up auto treats glTF/GLB and OBJ as Y-up and the others as Z-up."""
@@ -614,16 +624,22 @@ Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
               help="The file's up axis.")
+@click.option("--crease", type=FloatType(), default=CREASE, show_default=True, metavar="DEGREES",
+              callback=lambda ctx, param, value: _crease(value, param, ctx),
+              help="For files without vertex normals: shade smoothly across edges where the faces' normals "
+                   "differ by at most this angle (corners at one position are welded), keep sharper "
+                   "edges sharp.  0: faceted; 180: smooth everywhere.")
 @render_options("the mesh file's name with .png, in the current folder")
 @click.pass_context
-def render(ctx, file, up, **opts):
+def render(ctx, file, up, crease, **opts):
     """Render a mesh FILE."""
     from . import api
     _debug(ctx, opts)
     default_output = Path(file).with_suffix(".png").name
     if Path(default_output).resolve() == Path(file).resolve():
         default_output = Path(file).stem + "-render.png"
-    _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, **s), opts, inputs=(file,))
+    _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, **s), opts,
+         inputs=(file,))
 
 
 def main(argv=None):

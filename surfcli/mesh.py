@@ -14,11 +14,14 @@ A :class:`Mesh` holds world-space geometry as structure-of-arrays:
 Normals follow the seed: the outward normal of a triangle P1 P2 P3 in positive
 (counter-clockwise) order is n = (P2 - P1) x (P3 - P1) / |...|.  Vertex normals,
 where a source has none, are the area-weighted average of those face normals
-(the sum of the unnormalised cross products, then normalised).
+(the sum of the unnormalised cross products, then normalised); for mesh files,
+:func:`crease_normals` averages over the corners welded by position and keeps
+sharp edges sharp.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -126,6 +129,72 @@ def averaged_vertex_normals(vertices, faces) -> np.ndarray:
     registry.get()._vertex_normals(np.ascontiguousarray(vertices, dtype=np.float64),
                                    np.ascontiguousarray(faces, dtype=np.int32), out)
     return out
+
+
+DEFAULT_CREASE = 60.0          # degrees: smooth scans and faceted curves, sharp right angles (see crease_normals)
+
+
+def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFAULT_CREASE, weld: bool = True):
+    """Smooth vertex normals that keep sharp edges sharp (for meshes without normals).
+
+    Corners are welded by position (so an STL file, whose triangles share no
+    vertices, or an OBJ file split at its texture seams, shades smoothly
+    across them), then split again at every sharp edge: an edge between two
+    faces whose normals differ by more than ``crease`` degrees, an edge of
+    more than two faces, or one the two faces traverse the same way (their
+    windings disagree).  The corners around a position that are connected
+    through smooth edges share one normal, the area-weighted average of
+    their faces' (P2 - P1) x (P3 - P1); a vertex whose corners fall into
+    several such fans is copied once per fan.  The default, 60 degrees, keeps
+    scanned surfaces and curves faceted into six or more sides smooth and
+    right-angled edges sharp (Blender's auto smooth and PyVista's
+    split_sharp_edges use 30).
+
+    vertices (n, 3) float64, faces (m, 3) int32 (valid faces).  weld: one
+    output vertex per position and fan (for meshes without per-vertex
+    attributes); otherwise one per input vertex and fan, so that vertices
+    which differ in colour or texture coordinates stay apart.  Returns
+    (source (k,) int64 -- the input vertex each output vertex copies, so
+    per-vertex attributes follow as attr[source] --, faces (m, 3) int32 into
+    the k output vertices, normals (k, 3) float32 unit).
+    """
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    m = len(faces)
+    if m == 0:
+        return (np.arange(len(vertices)), faces, np.zeros((len(vertices), 3), dtype=np.float32))
+    # 1. one id per distinct position (-0.0 and 0.0 are one position): the
+    # first vertex there, so that ids (and the output's order) follow the
+    # input's order, whatever the coordinates
+    rows = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64) + 0.0)
+    n = len(rows)
+    bits = rows.view(np.int64)                                         # equal floats <=> equal bits now
+    by_bits = np.lexsort((np.arange(n), bits[:, 2], bits[:, 1], bits[:, 0]))
+    sorted_bits = bits[by_bits]
+    run = np.cumsum(np.r_[True, (sorted_bits[1:] != sorted_bits[:-1]).any(axis=1)]) - 1
+    first_in_run = by_bits[np.flatnonzero(np.r_[True, run[1:] != run[:-1]])]
+    position = np.empty(n, dtype=np.int64)
+    position[by_bits] = first_in_run[run]
+    corner_pos = np.ascontiguousarray(position[faces].reshape(-1))     # (3m,) corner c = 3 f + k
+    # 2.-5. the fans (a kernel): corners at one position joined through smooth
+    # edges, and the sum of their faces' cross products, computed after one
+    # power-of-two scaling of the mesh into [-1, 1] (exact), so the products
+    # can neither overflow nor, for faces of the mesh's own size, underflow
+    from .kernels import registry
+    magnitude = np.abs(rows)
+    big = float(magnitude.max(initial=0.0, where=np.isfinite(magnitude)))
+    scale = math.ldexp(1.0, -math.frexp(big)[1]) if math.isfinite(big) and big > 0 else 1.0
+    label = np.empty(3 * m, dtype=np.int64)
+    fan_sum = np.empty((3 * m, 3), dtype=np.float64)
+    cos_crease = math.cos(math.radians(crease)) - 1e-12
+    registry.get()._crease_fans(rows, faces, corner_pos, scale, cos_crease, np.empty(n + 1, dtype=np.int64),
+                                np.empty(3 * m, dtype=np.int64), label, fan_sum)
+    # 6. one output vertex per (position or input vertex, fan)
+    corner_vertex = faces.reshape(-1).astype(np.int64)
+    key = (corner_pos if weld else corner_vertex) * (3 * m) + label   # < n * 3m: far below 2**63
+    # (sorted: by the first input vertex at the position, then by the fan's first corner)
+    _, first, new_index = np.unique(key, return_index=True, return_inverse=True)
+    normals = normalize_rows(fan_sum[label[first]]).astype(np.float32)
+    return corner_vertex[first], new_index.reshape(m, 3).astype(np.int32), normals
 
 
 def drop_bad_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -128,6 +128,27 @@ def test_render_identical(use, shade):
     np.testing.assert_array_equal(frames["jit"].depth, frames["aot"].depth)
 
 
+def _soup(seed=5):
+    """A random-ish closed surface as unshared triangles (an STL file's layout)."""
+    from surfcli.sources.function import parametric
+    rng = np.random.default_rng(seed)
+    torus = parametric("(2+cos(v))*cos(u)", "(2+cos(v))*sin(u)", "sin(v)", (0, 2 * np.pi), (0, 2 * np.pi),
+                       grid=(int(rng.integers(8, 20)), int(rng.integers(8, 20))))
+    return torus.vertices[torus.faces.reshape(-1)], np.arange(3 * torus.n_faces, dtype=np.int32).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("crease", [0.0, 30.0, 60.0, 180.0])
+def test_crease_normals_identical(use, crease):
+    from surfcli.mesh import crease_normals
+    vertices, faces = _soup()
+    results = {}
+    for kind in ("jit", "aot"):
+        use(kind)
+        results[kind] = crease_normals(vertices, faces, crease)
+    for a, b in zip(results["jit"], results["aot"]):
+        np.testing.assert_array_equal(a, b)
+
+
 # ------------------------------------------------------------ the signature table
 
 def wrapper_scenario():
@@ -140,6 +161,8 @@ def wrapper_scenario():
     clip, faces, var_f, var_b = random_scene(3)
     rasterize(clip, faces, 30, 20, var_f, var_b, count=True)
     rasterize(clip, faces, 30, 20, depth_test=False, threads=1)
+    from surfcli.mesh import crease_normals
+    crease_normals(*_soup())
 
 
 def test_signature_table_is_what_the_wrappers_pass():
@@ -150,7 +173,8 @@ def test_signature_table_is_what_the_wrappers_pass():
     assert not unknown, f"kernels the wrappers call that aot.EXPORTS lacks: {unknown}"
     # kernels no wrapper calls through the registry (e.g. _resolve, now called inside
     # _raster_tiles) cannot disagree with the wrappers; the main ones must be seen
-    assert {"_project", "_setup", "_clip", "_setup_sub", "_raster_tiles"} & set(aot.EXPORTS) <= set(seen)
+    main = {"_project", "_setup", "_clip", "_setup_sub", "_raster_tiles", "_crease_fans"}
+    assert main & set(aot.EXPORTS) <= set(seen)
     wrong = []
     for name, calls in sorted(seen.items()):
         args, ret = sigutils.normalize_signature(aot.signature(name))

@@ -865,3 +865,33 @@ def test_render_shared_meshes(runner, tmp_path, name):
     assert rows[0] >= 1 and cols[0] >= 1 and rows[-1] <= h - 2 and cols[-1] <= w - 2
     assert np.all(a[~drawn] == 255)
     assert len({tuple(c) for c in a[drawn]}) > 5          # shaded, not a silhouette
+
+
+def test_render_crease_option(runner, tmp_path):
+    """--crease reaches the loader: 0 shows the STL torus's facets, the default shades it smoothly."""
+    path = SHARED / "torus.STL"
+    if not path.exists():
+        pytest.skip(f"{path} is missing")
+    from surfcli.mesh import DEFAULT_CREASE
+    from surfcli.cli import CREASE
+    assert CREASE == DEFAULT_CREASE
+    pictures = {}
+    for crease in ("0", None, "180"):
+        out = tmp_path / f"torus-{crease}.png"
+        extra = [] if crease is None else ["--crease", crease]
+        res = run(runner, "render", path, "--size", "96x72", "--aa", "1", "--stats", "-o", out, *extra)
+        vertices = int(next(line.split()[1] for line in res.stderr.splitlines() if line.startswith("vertices:")))
+        pictures[crease] = img(out).astype(int), vertices
+    (faceted, n0), (smooth, n1), (smoothest, n2) = pictures["0"], pictures[None], pictures["180"]
+    assert n1 == n2 < n0                       # welded, and no torus edge is sharper than 60 degrees
+    assert np.abs(smooth - smoothest).max() <= 1
+    assert np.abs(smooth - faceted).max() > 8
+    assert "--crease DEGREES" in run(runner, "render", "--help").output
+
+
+@pytest.mark.parametrize("value", ["-1", "180.5", "nan", "inf", "sharp"])
+def test_render_crease_rejects_bad_angles(runner, tmp_path, value):
+    path = SHARED / "torus.STL"
+    res = run(runner, "render", path, "--crease", value, "-o", tmp_path / "x.png", ok=False)
+    assert res.exit_code == 2 and "--crease" in res.stderr and "Traceback" not in res.output
+    assert not (tmp_path / "x.png").exists()

@@ -152,9 +152,156 @@ def test_suzanne_normals_and_uv_from_file():
     assert "texture" not in mesh.extras
 
 
-def test_no_normals_when_file_has_none():
-    assert load_mesh(sample("bunny.ply")).normals is None
-    assert load_mesh(sample("torus.STL")).normals is None
+def test_no_normals_when_file_has_none_and_no_crease():
+    assert load_mesh(sample("bunny.ply"), crease=None).normals is None
+    assert load_mesh(sample("torus.STL"), crease=None).normals is None
+
+
+# ---------------------------------------------------------------- crease normals
+
+def _cube_soup():
+    """A unit cube as 12 triangles that share no vertices (as in an STL file), outward CCW."""
+    from surfcli.mesh import crease_normals  # noqa: F401  (the module under test)
+    quads = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
+    corners = np.array([(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)[[0, 1, 3, 2, 4, 5, 7, 6]]
+    tris = [[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads]
+    soup = corners[np.array(tris).reshape(-1)]
+    return soup, np.arange(len(soup)).reshape(-1, 3)
+
+
+def _face_normals(v, f):
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def test_crease_keeps_a_cubes_edges_sharp():
+    from surfcli.mesh import crease_normals
+    v, f = _cube_soup()
+    fn = _face_normals(v, f)
+    assert np.all(np.einsum("ij,ij->i", fn, v[f].mean(axis=1) - 0.5) > 0), "test bug: not outward"
+    for crease in (0.0, 30.0, 60.0, 89.0):
+        source, faces, normals = crease_normals(v, f, crease)
+        assert len(source) == 24, "one vertex per cube corner and side"
+        np.testing.assert_allclose(v[source][faces], v[f])            # same triangles
+        np.testing.assert_allclose(normals[faces], np.repeat(fn[:, None], 3, axis=1), atol=1e-6)
+
+
+def test_crease_180_smooths_everything_welded():
+    from surfcli.mesh import crease_normals
+    v, f = _cube_soup()
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+
+    def by_hand(p):      # area-weighted: the sum of the cross products of the triangles with a corner at p
+        s = sum(cross[t] for t in range(len(f)) if (v[f[t]] == p).all(axis=1).any())
+        return s / np.linalg.norm(s)
+
+    source, faces, normals = crease_normals(v, f, 180.0)
+    assert len(source) == 8
+    np.testing.assert_allclose(normals, [by_hand(p) for p in v[source]], atol=1e-6)
+    assert (np.einsum("ij,ij->i", normals, v[source] - 0.5) > 0.8).all()      # pointing out of the corner
+    # without welding (vertices that carry attributes) each input vertex stays its own
+    source, faces, normals = crease_normals(v, f, 180.0, weld=False)
+    assert len(source) == len(v) and sorted(source) == list(range(len(v)))
+    np.testing.assert_allclose(normals, [by_hand(p) for p in v[source]], atol=1e-6)
+
+
+@pytest.mark.parametrize("segments", [12, 48])
+def test_crease_smooths_a_faceted_torus_like_its_true_normals(segments):
+    from surfcli.mesh import crease_normals
+    R, r = 2.0, 0.7
+    u, w = np.meshgrid(np.linspace(0, 2 * np.pi, segments, endpoint=False),
+                       np.linspace(0, 2 * np.pi, segments, endpoint=False), indexing="ij")
+    grid = np.stack([(R + r * np.cos(w)) * np.cos(u), (R + r * np.cos(w)) * np.sin(u), r * np.sin(w)], -1)
+    i, j = np.meshgrid(np.arange(segments), np.arange(segments), indexing="ij")
+    a, b = i * segments + j, ((i + 1) % segments) * segments + j
+    c, d = ((i + 1) % segments) * segments + (j + 1) % segments, i * segments + (j + 1) % segments
+    tris = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    points = grid.reshape(-1, 3)
+    soup = points[tris.reshape(-1)]                                    # unshared, like STL
+    source, faces, normals = crease_normals(soup, np.arange(len(soup)).reshape(-1, 3), 60.0)
+    assert len(source) == segments * segments, "welded back to one vertex per grid point"
+    p = soup[source]
+    centre = np.stack([p[:, 0], p[:, 1], np.zeros(len(p))], -1)
+    centre *= (R / np.linalg.norm(centre, axis=1))[:, None]
+    true = (p - centre) / r
+    error = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", normals, true), -1, 1)))
+    assert error.max() < (2.0 if segments == 48 else 8.0), error.max()
+    # the faces' own normals are much further off: the smoothing is real
+    corner_true = true[faces.reshape(-1)]
+    face_n = np.repeat(_face_normals(soup, np.arange(len(soup)).reshape(-1, 3)), 3, axis=0)
+    flat_error = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", face_n, corner_true), -1, 1)))
+    assert flat_error.max() > 2 * error.max()
+
+
+def test_crease_splits_at_flipped_and_non_manifold_edges():
+    from surfcli.mesh import crease_normals
+    # two coplanar triangles sharing an edge: smooth when consistently wound ...
+    v = np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0)], float)
+    source, faces, normals = crease_normals(v, np.array([[0, 1, 2], [1, 3, 2]]), 60.0)
+    assert len(source) == 4 and np.allclose(normals, (0, 0, 1))
+    # ... but one flipped: the shared edge is traversed the same way, so it is sharp
+    source, faces, normals = crease_normals(v, np.array([[0, 1, 2], [1, 2, 3]]), 180.0)
+    assert len(source) == 6
+    np.testing.assert_allclose(normals[faces[0]], np.tile((0, 0, 1), (3, 1)), atol=1e-6)
+    np.testing.assert_allclose(normals[faces[1]], np.tile((0, 0, -1), (3, 1)), atol=1e-6)
+    # an edge of three faces (a fin on a plane) is sharp too
+    v = np.array([(0, 0, 0), (1, 0, 0), (0.5, 1, 0), (0.5, -1, 0), (0.5, 0, 1)], float)
+    source, faces, _ = crease_normals(v, np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]]), 180.0)
+    assert len(source) == 9
+
+
+def test_crease_welds_signed_zeros_and_keeps_far_and_tiny_meshes_finite():
+    from surfcli.mesh import crease_normals
+    v = np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0), (-0.0, 0, 0), (0, 1, 0), (-1, 0, 0)], float)
+    source, faces, normals = crease_normals(v, np.array([[0, 1, 2], [3, 4, 5]]), 60.0)
+    assert len(source) == 4 and np.allclose(normals, (0, 0, 1))
+    for scale in (2.0 ** -1000, 2.0 ** 1000):
+        s, f, n = crease_normals(v * scale, np.array([[0, 1, 2], [3, 4, 5]]), 60.0)
+        assert len(s) == 4 and np.allclose(n, (0, 0, 1))
+
+
+def test_stl_torus_loads_smooth_and_renders_like_the_welded_mesh():
+    """The sample STL torus: welded to shared vertices, and its picture matches averaging them by hand."""
+    import surfcli
+    from surfcli.mesh import Mesh, averaged_vertex_normals
+    raw = load_mesh(sample("torus.STL"), crease=None)
+    mesh = load_mesh(sample("torus.STL"))
+    assert raw.n_vertices == 3 * raw.n_faces and mesh.n_vertices < raw.n_vertices / 5
+    np.testing.assert_array_equal(mesh.vertices[mesh.faces], raw.vertices[raw.faces])
+    # by hand: weld identical positions, then the plain area-weighted average (no edge of the torus is sharp)
+    uniq, inverse = np.unique(raw.vertices, axis=0, return_inverse=True)
+    welded = Mesh(uniq, inverse.reshape(-1)[raw.faces])
+    welded.normals = averaged_vertex_normals(welded.vertices, welded.faces)
+    a = surfcli.render_mesh(mesh, size=(96, 72), aa=1).color.astype(int)
+    b = surfcli.render_mesh(welded, size=(96, 72), aa=1).color.astype(int)
+    faceted = surfcli.render_mesh(raw, size=(96, 72), aa=1).color.astype(int)
+    assert np.abs(a - b).max() <= 1
+    assert np.abs(a - faceted).max() > 8, "the faceted look is gone"
+
+
+def test_crease_keeps_colours_and_uv_with_their_vertices(tmp_path):
+    """A coloured soup (PLY with per-vertex colours): not welded across different colours, colours kept."""
+    v, f = _cube_soup()
+    rgb = (np.arange(len(v))[:, None] * [7, 13, 29] % 256).astype(int)
+    path = tmp_path / "coloured.ply"
+    head = ("ply\nformat ascii 1.0\n"
+            f"element vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
+            "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+            f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n")
+    rows = [f"{x} {y} {z} {r} {g} {b}" for (x, y, z), (r, g, b) in zip(v, rgb)]
+    rows += [f"3 {a} {b} {c}" for a, b, c in f]
+    path.write_text(head + "\n".join(rows) + "\n")
+    mesh = load_mesh(path, up="z")
+    assert mesh.n_vertices == len(v)
+    np.testing.assert_array_equal(mesh.vertices[mesh.faces], v[f])
+    np.testing.assert_array_equal(mesh.colors[mesh.faces][..., :3], rgb[f])
+    np.testing.assert_allclose(mesh.normals[mesh.faces], np.repeat(_face_normals(v, f)[:, None], 3, axis=1),
+                               atol=1e-6)
+
+
+def test_crease_angle_is_validated():
+    with pytest.raises(MeshLoadError, match="crease"):
+        load_mesh(sample("torus.STL"), crease=181.0)
 
 
 def test_obj_vn_normals_kept():
@@ -176,11 +323,18 @@ def test_cycloidal_vertex_colours():
     n = int(next(line.split()[2] for line in header if line.startswith("element vertex")))
     rec = np.frombuffer(path.read_bytes(), offset=start, count=n, dtype=np.dtype(
         [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("r", "u1"), ("g", "u1"), ("b", "u1"), ("a", "u1")]))
-    mesh = load_mesh(path, up="z")
+    colors = np.column_stack([rec["r"], rec["g"], rec["b"], rec["a"]])
+    points = np.column_stack([rec["x"], rec["y"], rec["z"]])
+    mesh = load_mesh(path, up="z", crease=None)         # the file's vertices as they are
     assert mesh.colors is not None and mesh.colors.dtype == np.uint8
     assert mesh.n_vertices == n
-    np.testing.assert_array_equal(mesh.colors, np.column_stack([rec["r"], rec["g"], rec["b"], rec["a"]]))
-    np.testing.assert_allclose(mesh.vertices, np.column_stack([rec["x"], rec["y"], rec["z"]]), rtol=1e-6)
+    np.testing.assert_array_equal(mesh.colors, colors)
+    np.testing.assert_allclose(mesh.vertices, points, rtol=1e-6)
+    # with the default crease the gear's sharp edges split vertices: colours travel with them
+    split = load_mesh(path, up="z")
+    assert split.n_vertices > n and split.normals is not None
+    np.testing.assert_array_equal(split.colors[split.faces], colors[mesh.faces])
+    np.testing.assert_allclose(split.vertices[split.faces], points[mesh.faces], rtol=1e-6)
 
 
 def test_capsule_uv_and_texture():

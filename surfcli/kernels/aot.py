@@ -133,6 +133,9 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("points", F64M), ("used", U8V), ("out", F64V))),
     "_view_extents": ("geometry", "void", (
         ("points", F64M), ("used", U8V), ("view", F64M), ("ortho", B1), ("out", F64V))),
+    "_crease_fans": ("geometry", "void", (
+        ("vertices", F64M), ("faces", I32M), ("corner_pos", I64V), ("scale", F8), ("cos_crease", F8),
+        ("start", I64V), ("members", I64V), ("parent", I64V), ("fan_sum", F64M))),
     "_shade": ("lighting", "void", (
         ("points", F64M), ("normals", F32M), ("lights", F64M), ("base_f", F32M), ("base_b", F32M),
         ("out_f", F32M), ("out_b", F32M), ("lo", I8), ("hi", I8))),

@@ -1,4 +1,4 @@
-"""Geometry kernels: face validity, grid tessellation, the seed's normals, bounds and view extents."""
+"""Geometry kernels: face validity, grid tessellation, the seed's normals, crease fans, bounds and view extents."""
 
 from __future__ import annotations
 
@@ -100,6 +100,117 @@ def _valid_faces(vertices, faces, keep):
         keep[f] = 1 if ok else 0
         kept += 1 if ok else 0
     return kept
+
+
+@kernel
+def _root(parent, x):
+    """The root of corner x in the union-find forest parent, halving the path on the way."""
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]
+        x = parent[x]
+    return x
+
+
+@kernel
+def _next_corner(c):
+    """Corner c = 3 f + k -> the next corner of face f (counter-clockwise)."""
+    return c - c % 3 + (c % 3 + 1) % 3
+
+
+@kernel
+def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, start, members, parent, fan_sum):
+    """The fans of surfcli.mesh.crease_normals: corners joined through smooth edges.
+
+    vertices (n,3) f8; faces (m,3) i4, corner c = 3 f + k; corner_pos (3m,)
+    i8 the position id (< n) of each corner; scale a power of two that brings the
+    coordinates into [-1, 1]; cos_crease the cosine of the crease angle.
+    Scratch: start (n+1,) i8, members (3m,) i8.  Out: parent (3m,) i8, the
+    fan of each corner as its smallest corner; fan_sum (3m, 3) f8, at that
+    corner the sum of the fan's faces' cross products (P2-P1) x (P3-P1)
+    (scaled), zero elsewhere.
+
+    An edge is smooth when exactly one corner traverses it each way (two
+    faces, wound alike) and the faces' unit normals have a dot product of at
+    least cos_crease; its two ends then join the two faces' corners there.
+    """
+    m = faces.shape[0]
+    n = start.shape[0] - 1
+    # the corners at each position (a counting sort)
+    for p in range(n + 1):
+        start[p] = 0
+    for c in range(3 * m):
+        start[corner_pos[c] + 1] += 1
+    for p in range(n):
+        start[p + 1] += start[p]
+    fill = start[:n].copy()
+    for c in range(3 * m):
+        p = corner_pos[c]
+        members[fill[p]] = c
+        fill[p] += 1
+    # face normals: the (scaled) cross products and their directions
+    cross = np.empty((m, 3))
+    unit = np.zeros((m, 3))
+    for f in range(m):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ux = vertices[b, 0] * scale - vertices[a, 0] * scale
+        uy = vertices[b, 1] * scale - vertices[a, 1] * scale
+        uz = vertices[b, 2] * scale - vertices[a, 2] * scale
+        wx = vertices[c, 0] * scale - vertices[a, 0] * scale
+        wy = vertices[c, 1] * scale - vertices[a, 1] * scale
+        wz = vertices[c, 2] * scale - vertices[a, 2] * scale
+        nx = uy * wz - uz * wy
+        ny = uz * wx - ux * wz
+        nz = ux * wy - uy * wx
+        cross[f, 0] = nx
+        cross[f, 1] = ny
+        cross[f, 2] = nz
+        length = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if length > 0.0 and math.isfinite(length):
+            unit[f, 0] = nx / length
+            unit[f, 1] = ny / length
+            unit[f, 2] = nz / length
+    for c in range(3 * m):
+        parent[c] = c
+    # each smooth edge once, from the smaller of its two corners
+    for c in range(3 * m):
+        cn = _next_corner(c)
+        a = corner_pos[c]
+        b = corner_pos[cn]
+        same = 0
+        for i in range(start[a], start[a + 1]):
+            if corner_pos[_next_corner(members[i])] == b:
+                same += 1
+        twin = -1
+        opposite = 0
+        for i in range(start[b], start[b + 1]):
+            d = members[i]
+            if corner_pos[_next_corner(d)] == a:
+                opposite += 1
+                twin = d
+        if same != 1 or opposite != 1 or twin < c:
+            continue
+        f = c // 3
+        g = twin // 3
+        if unit[f, 0] * unit[g, 0] + unit[f, 1] * unit[g, 1] + unit[f, 2] * unit[g, 2] < cos_crease:
+            continue
+        # c (at a) meets the twin's next corner (at a); c's next (at b) meets the twin (at b)
+        for x, y in ((c, _next_corner(twin)), (cn, twin)):
+            rx = _root(parent, x)
+            ry = _root(parent, y)
+            if rx < ry:
+                parent[ry] = rx
+            elif ry < rx:
+                parent[rx] = ry
+    fan_sum[:] = 0.0
+    for c in range(3 * m):
+        r = _root(parent, c)
+        parent[c] = r
+        f = c // 3
+        fan_sum[r, 0] += cross[f, 0]
+        fan_sum[r, 1] += cross[f, 1]
+        fan_sum[r, 2] += cross[f, 2]
 
 
 @kernel

@@ -68,6 +68,8 @@ def ensure_compiled() -> tuple[bool, float | None]:
     kg._used_mask(faces, used)
     kg._bounds(clip[:, :3].copy(), used, np.empty(7))
     kg._view_extents(clip[:, :3].copy(), used, np.eye(4), False, np.empty(6))
+    kg._crease_fans(clip[:, :3].copy(), faces, np.arange(3), 1.0, 0.5, np.empty(4, dtype=np.int64),
+                    np.empty(3, dtype=np.int64), np.empty(3, dtype=np.int64), np.empty((3, 3)))
     from . import lines as kn
     lbuf = np.full((4, 4), -1.0, dtype=np.float32)
     kn._raster_lines(clip[:, :3].copy(), np.eye(4), np.array([[0, 1]], dtype=np.int32), np.zeros(3), 4, 4, 1.0,

@@ -12,8 +12,10 @@ never pays for it.
 Conventions of the result:
 
 * winding and face order are the file's; counter-clockwise is the outer side;
-* ``normals`` are the file's vertex normals (renormalised) or None when the
-  file has none;
+* ``normals`` are the file's vertex normals (renormalised); for a file
+  without them, smooth normals with sharp edges kept (``crease``, see
+  :func:`surfcli.mesh.crease_normals`), for which vertices on sharp edges are
+  copied, or None with ``crease=None``;
 * ``uv`` follows the OBJ/OpenGL convention trimesh uses for every format:
   (0, 0) is the bottom-left corner of the texture image, v grows upwards
   (texel row = (1 - v) * (h - 1));
@@ -37,7 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mesh import Mesh, MeshError, averaged_vertex_normals, drop_bad_faces, normalize_rows
+from ..mesh import DEFAULT_CREASE, Mesh, MeshError, averaged_vertex_normals, crease_normals, drop_bad_faces, \
+    normalize_rows
 
 
 class MeshLoadError(MeshError):
@@ -66,11 +69,16 @@ def default_up(path) -> str:
     return "y" if Path(path).suffix.lower() in _Y_UP else "z"
 
 
-def load_mesh(path, up: str = "auto") -> Mesh:
+def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> Mesh:
     """Read a mesh file into a world-space, Z-up :class:`Mesh`.
 
     ``up`` is the file's up axis: "auto" (see :func:`default_up`), "y" (the
     file is rotated (x, y, z) -> (x, -z, y)) or "z" (kept as is).
+    ``crease``: for a file without vertex normals, smooth normals are made by
+    :func:`surfcli.mesh.crease_normals` (corners welded by position, edges
+    sharper than this many degrees kept sharp; vertices on them are copied);
+    None keeps the file's vertices and leaves the normals to the renderer's
+    plain per-vertex average.
     Raises :class:`MeshLoadError` for every problem with the file.
     """
     name = str(path)
@@ -85,6 +93,8 @@ def load_mesh(path, up: str = "auto") -> Mesh:
         raise MeshLoadError(f"{name}: unknown up axis {up!r} (use auto, y or z)")
     if up_key == "auto":
         up_key = default_up(p)
+    if crease is not None and not (0.0 <= crease <= 180.0):
+        raise MeshLoadError(f"{name}: crease angle must be 0..180 degrees, got {crease!r}")
 
     size, head = _open_checks(p, name)
     _precheck(p, name, ext, size, head)
@@ -119,6 +129,14 @@ def load_mesh(path, up: str = "auto") -> Mesh:
         mesh_kwargs["vertices"] = _y_up_to_z_up(mesh_kwargs["vertices"])
         if mesh_kwargs["normals"] is not None:
             mesh_kwargs["normals"] = _y_up_to_z_up(mesh_kwargs["normals"])
+    if crease is not None and mesh_kwargs["normals"] is None:
+        plain = mesh_kwargs["colors"] is None and mesh_kwargs["uv"] is None
+        source, mesh_kwargs["faces"], mesh_kwargs["normals"] = crease_normals(
+            mesh_kwargs["vertices"], mesh_kwargs["faces"], crease, weld=plain)
+        for attr in ("vertices", "colors", "uv"):
+            if mesh_kwargs[attr] is not None:
+                mesh_kwargs[attr] = mesh_kwargs[attr][source]
+        extras["crease"] = float(crease)
     extras["up"] = up_key
     extras.pop("point_cloud", None)
     extras.pop("drop_reasons", None)

@@ -156,45 +156,58 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
     which differ in colour or texture coordinates stay apart.  Returns
     (source (k,) int64 -- the input vertex each output vertex copies, so
     per-vertex attributes follow as attr[source] --, faces (m, 3) int32 into
-    the k output vertices, normals (k, 3) float32 unit).
+    the k output vertices, normals (k, 3) float32 unit).  Output vertices
+    are numbered by position (in the order of each position's first input
+    vertex; with weld=False by input vertex), then by fan.
     """
     faces = np.ascontiguousarray(faces, dtype=np.int32)
     m = len(faces)
     if m == 0:
         return (np.arange(len(vertices)), faces, np.zeros((len(vertices), 3), dtype=np.float32))
-    # 1. one id per distinct position (-0.0 and 0.0 are one position): the
-    # first vertex there, so that ids (and the output's order) follow the
-    # input's order, whatever the coordinates
+    # one id per distinct position: the first vertex there (-0.0 and 0.0 are one position)
+    from .kernels import registry
+    kr = registry.get()
     rows = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64) + 0.0)
     n = len(rows)
-    bits = rows.view(np.int64)                                         # equal floats <=> equal bits now
-    by_bits = np.lexsort((np.arange(n), bits[:, 2], bits[:, 1], bits[:, 0]))
-    sorted_bits = bits[by_bits]
-    run = np.cumsum(np.r_[True, (sorted_bits[1:] != sorted_bits[:-1]).any(axis=1)]) - 1
-    first_in_run = by_bits[np.flatnonzero(np.r_[True, run[1:] != run[:-1]])]
     position = np.empty(n, dtype=np.int64)
-    position[by_bits] = first_in_run[run]
+    kr._weld_positions(rows.view(np.int64), np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64),
+                       position)
     corner_pos = np.ascontiguousarray(position[faces].reshape(-1))     # (3m,) corner c = 3 f + k
-    # 2.-5. the fans (a kernel): corners at one position joined through smooth
-    # edges, and the sum of their faces' cross products, computed after one
-    # power-of-two scaling of the mesh into [-1, 1] (exact), so the products
-    # can neither overflow nor, for faces of the mesh's own size, underflow
-    from .kernels import registry
+    # the edges by position that exactly two faces share, wound alike (traversed
+    # both ways): corner c starts edge c, which ends at its face's next corner
+    nxt = np.arange(3 * m).reshape(m, 3)[:, [1, 2, 0]].reshape(-1)
+    a, b = corner_pos, corner_pos[nxt]
+    edge = np.minimum(a, b) * n + np.maximum(a, b)                     # one number per undirected edge
+    order = np.argsort(edge, kind="stable")
+    edge_sorted = edge[order]
+    first = np.flatnonzero(np.r_[True, edge_sorted[1:] != edge_sorted[:-1]])
+    pairs = first[np.diff(np.r_[first, 3 * m]) == 2]
+    e1, e2 = order[pairs], order[pairs + 1]
+    alike = a[e1] == b[e2]
+    e1, e2 = np.ascontiguousarray(e1[alike]), np.ascontiguousarray(e2[alike])
+    # the fans (a kernel), after one power-of-two scaling of the mesh into
+    # [-1, 1] (exact), so the cross products can neither overflow nor, for
+    # faces of the mesh's own size, underflow
     magnitude = np.abs(rows)
     big = float(magnitude.max(initial=0.0, where=np.isfinite(magnitude)))
     scale = math.ldexp(1.0, -math.frexp(big)[1]) if math.isfinite(big) and big > 0 else 1.0
     label = np.empty(3 * m, dtype=np.int64)
     fan_sum = np.empty((3 * m, 3), dtype=np.float64)
-    cos_crease = math.cos(math.radians(crease)) - 1e-12
-    registry.get()._crease_fans(rows, faces, corner_pos, scale, cos_crease, np.empty(n + 1, dtype=np.int64),
-                                np.empty(3 * m, dtype=np.int64), label, fan_sum)
-    # 6. one output vertex per (position or input vertex, fan)
+    corner_out = np.empty(3 * m, dtype=np.int64)
+    source = np.empty(3 * m, dtype=np.int64)
+    k = kr._crease_fans(rows, faces, corner_pos, scale, math.cos(math.radians(crease)) - 1e-12, e1, e2,
+                        bool(weld), np.empty(n + 1, dtype=np.int64), np.empty(3 * m, dtype=np.int64), label,
+                        fan_sum, corner_out, source)
+    if weld:
+        roots = np.empty(k, dtype=np.int64)
+        roots[corner_out] = label
+        return (source[:k].copy(), corner_out.reshape(m, 3).astype(np.int32),
+                normalize_rows(fan_sum[roots]).astype(np.float32))
+    # one output vertex per (input vertex, fan), sorted by both
     corner_vertex = faces.reshape(-1).astype(np.int64)
-    key = (corner_pos if weld else corner_vertex) * (3 * m) + label   # < n * 3m: far below 2**63
-    # (sorted: by the first input vertex at the position, then by the fan's first corner)
-    _, first, new_index = np.unique(key, return_index=True, return_inverse=True)
-    normals = normalize_rows(fan_sum[label[first]]).astype(np.float32)
-    return corner_vertex[first], new_index.reshape(m, 3).astype(np.int32), normals
+    _, first, new_index = np.unique(corner_vertex * (3 * m) + label, return_index=True, return_inverse=True)
+    return (corner_vertex[first], new_index.reshape(m, 3).astype(np.int32),
+            normalize_rows(fan_sum[label[first]]).astype(np.float32))
 
 
 def drop_bad_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -72,6 +72,7 @@ I8 = "int64"
 F8 = "float64"
 B1 = "boolean"
 I64V = "int64[::1]"
+I64M = "int64[:, ::1]"
 I32V = "int32[::1]"
 F64V = "float64[::1]"
 F32V = "float32[::1]"
@@ -133,9 +134,12 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("points", F64M), ("used", U8V), ("out", F64V))),
     "_view_extents": ("geometry", "void", (
         ("points", F64M), ("used", U8V), ("view", F64M), ("ortho", B1), ("out", F64V))),
-    "_crease_fans": ("geometry", "void", (
+    "_weld_positions": ("geometry", "void", (
+        ("bits", I64M), ("table", I64V), ("position", I64V))),
+    "_crease_fans": ("geometry", "int64", (
         ("vertices", F64M), ("faces", I32M), ("corner_pos", I64V), ("scale", F8), ("cos_crease", F8),
-        ("start", I64V), ("members", I64V), ("parent", I64V), ("fan_sum", F64M))),
+        ("e1", I64V), ("e2", I64V), ("weld", B1), ("start", I64V), ("members", I64V), ("parent", I64V),
+        ("fan_sum", F64M), ("corner_out", I64V), ("source", I64V))),
     "_shade": ("lighting", "void", (
         ("points", F64M), ("normals", F32M), ("lights", F64M), ("base_f", F32M), ("base_b", F32M),
         ("out_f", F32M), ("out_b", F32M), ("lo", I8), ("hi", I8))),

@@ -118,36 +118,58 @@ def _next_corner(c):
 
 
 @kernel
-def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, start, members, parent, fan_sum):
-    """The fans of surfcli.mesh.crease_normals: corners joined through smooth edges.
+def _weld_positions(bits, table, position):
+    """position (n,) i8 = the first vertex with the same coordinates as each vertex.
+
+    bits (n,3) i8: the vertices' float64 bit patterns (-0.0 already made 0.0,
+    so equal coordinates have equal bits); table (T,) i8 scratch, T a power of
+    two >= 2n: an open-addressing hash table of first vertices.
+    """
+    mask = table.shape[0] - 1
+    table[:] = -1
+    for v in range(bits.shape[0]):
+        x = bits[v, 0]
+        y = bits[v, 1]
+        z = bits[v, 2]
+        h = x * -7046029254386353131 ^ y * -4658895280553007687 ^ z * 1609587929392839161
+        h ^= h >> 31
+        i = h & mask
+        while True:
+            u = table[i]
+            if u < 0:
+                table[i] = v
+                position[v] = v
+                break
+            if bits[u, 0] == x and bits[u, 1] == y and bits[u, 2] == z:
+                position[v] = u
+                break
+            i = (i + 1) & mask
+
+
+@kernel
+def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, e1, e2, weld, start, members, parent,
+                 fan_sum, corner_out, source):
+    """The fans (and, with weld, the output vertices) of surfcli.mesh.crease_normals.
 
     vertices (n,3) f8; faces (m,3) i4, corner c = 3 f + k; corner_pos (3m,)
-    i8 the position id (< n) of each corner; scale a power of two that brings the
-    coordinates into [-1, 1]; cos_crease the cosine of the crease angle.
-    Scratch: start (n+1,) i8, members (3m,) i8.  Out: parent (3m,) i8, the
-    fan of each corner as its smallest corner; fan_sum (3m, 3) f8, at that
-    corner the sum of the fan's faces' cross products (P2-P1) x (P3-P1)
-    (scaled), zero elsewhere.
+    i8 the position id (< n, the first vertex there) of each corner; scale a
+    power of two that brings the coordinates into [-1, 1]; cos_crease the
+    cosine of the crease angle; e1, e2 (p,) i8: the two corners that start
+    each edge of exactly two faces wound alike (e1 at the edge's start, e2 at
+    its end).  An edge is smooth when its faces' unit normals have a dot
+    product of at least cos_crease; its two ends then join the two faces'
+    corners there into one fan (union-find; the root is the fan's smallest
+    corner).
 
-    An edge is smooth when exactly one corner traverses it each way (two
-    faces, wound alike) and the faces' unit normals have a dot product of at
-    least cos_crease; its two ends then join the two faces' corners there.
+    Out: parent (3m,) i8 the fan (root) of each corner; fan_sum (3m, 3) f8 at
+    each root the sum of its fan's (scaled) cross products (P2-P1) x (P3-P1).
+    With weld, also the output vertices, one per position and fan, numbered
+    by position (in id order), then by fan: corner_out (3m,) i8, source (3m,)
+    i8 (first k: the input vertex each copies); returns k (0 without weld).
+    Scratch: start (n+1,) i8, members (3m,) i8.
     """
     m = faces.shape[0]
     n = start.shape[0] - 1
-    # the corners at each position (a counting sort)
-    for p in range(n + 1):
-        start[p] = 0
-    for c in range(3 * m):
-        start[corner_pos[c] + 1] += 1
-    for p in range(n):
-        start[p + 1] += start[p]
-    fill = start[:n].copy()
-    for c in range(3 * m):
-        p = corner_pos[c]
-        members[fill[p]] = c
-        fill[p] += 1
-    # face normals: the (scaled) cross products and their directions
     cross = np.empty((m, 3))
     unit = np.zeros((m, 3))
     for f in range(m):
@@ -173,30 +195,15 @@ def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, start, members,
             unit[f, 2] = nz / length
     for c in range(3 * m):
         parent[c] = c
-    # each smooth edge once, from the smaller of its two corners
-    for c in range(3 * m):
-        cn = _next_corner(c)
-        a = corner_pos[c]
-        b = corner_pos[cn]
-        same = 0
-        for i in range(start[a], start[a + 1]):
-            if corner_pos[_next_corner(members[i])] == b:
-                same += 1
-        twin = -1
-        opposite = 0
-        for i in range(start[b], start[b + 1]):
-            d = members[i]
-            if corner_pos[_next_corner(d)] == a:
-                opposite += 1
-                twin = d
-        if same != 1 or opposite != 1 or twin < c:
-            continue
+    for i in range(e1.shape[0]):
+        c = e1[i]
+        d = e2[i]
         f = c // 3
-        g = twin // 3
+        g = d // 3
         if unit[f, 0] * unit[g, 0] + unit[f, 1] * unit[g, 1] + unit[f, 2] * unit[g, 2] < cos_crease:
             continue
-        # c (at a) meets the twin's next corner (at a); c's next (at b) meets the twin (at b)
-        for x, y in ((c, _next_corner(twin)), (cn, twin)):
+        # c (at the start) meets d's next corner; c's next corner (at the end) meets d
+        for x, y in ((c, _next_corner(d)), (_next_corner(c), d)):
             rx = _root(parent, x)
             ry = _root(parent, y)
             if rx < ry:
@@ -211,6 +218,32 @@ def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, start, members,
         fan_sum[r, 0] += cross[f, 0]
         fan_sum[r, 1] += cross[f, 1]
         fan_sum[r, 2] += cross[f, 2]
+    if not weld:
+        return 0
+    # output vertices: position by position (a counting sort of the corners), one per fan
+    for p in range(n + 1):
+        start[p] = 0
+    for c in range(3 * m):
+        start[corner_pos[c] + 1] += 1
+    for p in range(n):
+        start[p + 1] += start[p]
+    fill = start[:n].copy()
+    for c in range(3 * m):
+        p = corner_pos[c]
+        members[fill[p]] = c
+        fill[p] += 1
+    for c in range(3 * m):
+        corner_out[c] = -1
+    k = 0
+    for i in range(3 * m):
+        c = members[i]
+        r = parent[c]
+        if corner_out[r] < 0:          # the root's slot holds its fan's output vertex
+            corner_out[r] = k
+            source[k] = faces[c // 3, c % 3]
+            k += 1
+        corner_out[c] = corner_out[r]
+    return k
 
 
 @kernel

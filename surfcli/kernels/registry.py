@@ -40,7 +40,7 @@ import numpy as np
 RASTER_KERNELS = ("_project", "_setup", "_clip", "_setup_sub", "_bin", "_raster_tiles")
 RESOLVE_KERNELS = ("_resolve",)
 GEOMETRY_KERNELS = ("_vertex_normals", "_valid_faces", "_grid_faces", "_used_mask", "_bounds", "_view_extents",
-                    "_crease_fans")
+                    "_weld_positions", "_crease_fans")
 LIGHTING_KERNELS = ("_shade",)
 LINE_KERNELS = ("_raster_lines", "_resolve_lines")
 

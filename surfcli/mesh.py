@@ -22,6 +22,7 @@ sharp edges sharp.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -170,7 +171,8 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
     rows = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64) + 0.0)
     n = len(rows)
     position = np.empty(n, dtype=np.int64)
-    kr._weld_positions(rows.view(np.int64), np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64),
+    salt = int.from_bytes(os.urandom(8), "little", signed=True)
+    kr._weld_positions(rows.view(np.int64), salt, np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64),
                        position)
     corner_pos = np.ascontiguousarray(position[faces].reshape(-1))     # (3m,) corner c = 3 f + k
     # the edges by position that exactly two faces share, wound alike (traversed

@@ -737,3 +737,21 @@ def test_trimesh_not_imported_by_module_import():
     code = ("import sys, surfcli.sources.meshfile, surfcli.output; "
             "assert 'trimesh' not in sys.modules; assert 'imageio' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+
+
+def test_crease_is_deterministic_and_handles_a_huge_fan():
+    """A disc of 100,000 triangles around one centre (a valence no real mesh has): one centre vertex,
+    one normal; and the result never depends on the weld hash's random salt."""
+    from surfcli.mesh import crease_normals
+    k = 100_000
+    angle = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    rim = np.c_[np.cos(angle), np.sin(angle), np.zeros(k)]
+    soup = np.concatenate([np.zeros((k, 3)), rim, np.roll(rim, -1, axis=0)], axis=1).reshape(-1, 3)
+    faces = np.arange(3 * k).reshape(-1, 3)
+    runs = [crease_normals(soup, faces, 60.0) for _ in range(2)]
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    source, new_faces, normals = runs[0]
+    assert len(source) == k + 1
+    assert (np.unique(new_faces[:, 0]) == [0]).all(), "the centre is welded into the first output vertex"
+    np.testing.assert_allclose(normals, np.tile((0, 0, 1), (k + 1, 1)), atol=1e-6)

@@ -135,7 +135,7 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
     "_view_extents": ("geometry", "void", (
         ("points", F64M), ("used", U8V), ("view", F64M), ("ortho", B1), ("out", F64V))),
     "_weld_positions": ("geometry", "void", (
-        ("bits", I64M), ("table", I64V), ("position", I64V))),
+        ("bits", I64M), ("salt", I8), ("table", I64V), ("position", I64V))),
     "_crease_fans": ("geometry", "int64", (
         ("vertices", F64M), ("faces", I32M), ("corner_pos", I64V), ("scale", F8), ("cos_crease", F8),
         ("e1", I64V), ("e2", I64V), ("weld", B1), ("start", I64V), ("members", I64V), ("parent", I64V),

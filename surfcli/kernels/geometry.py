@@ -118,12 +118,14 @@ def _next_corner(c):
 
 
 @kernel
-def _weld_positions(bits, table, position):
+def _weld_positions(bits, salt, table, position):
     """position (n,) i8 = the first vertex with the same coordinates as each vertex.
 
     bits (n,3) i8: the vertices' float64 bit patterns (-0.0 already made 0.0,
-    so equal coordinates have equal bits); table (T,) i8 scratch, T a power of
-    two >= 2n: an open-addressing hash table of first vertices.
+    so equal coordinates have equal bits); salt: a random number mixed into
+    the hash, so that no file can be made to collide on purpose (the result
+    does not depend on it); table (T,) i8 scratch, T a power of two >= 2n: an
+    open-addressing hash table of first vertices.
     """
     mask = table.shape[0] - 1
     table[:] = -1
@@ -131,8 +133,10 @@ def _weld_positions(bits, table, position):
         x = bits[v, 0]
         y = bits[v, 1]
         z = bits[v, 2]
-        h = x * -7046029254386353131 ^ y * -4658895280553007687 ^ z * 1609587929392839161
+        h = (x ^ salt) * -7046029254386353131 ^ (y ^ salt) * -4658895280553007687 ^ z * 1609587929392839161
         h ^= h >> 31
+        h *= -4658895280553007687
+        h ^= h >> 29
         i = h & mask
         while True:
             u = table[i]

@@ -192,14 +192,15 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
     # faces of the mesh's own size, underflow
     magnitude = np.abs(rows)
     big = float(magnitude.max(initial=0.0, where=np.isfinite(magnitude)))
-    scale = math.ldexp(1.0, -math.frexp(big)[1]) if math.isfinite(big) and big > 0 else 1.0
+    if math.isfinite(big) and big > 0:
+        rows *= math.ldexp(1.0, -math.frexp(big)[1])                  # our own copy; welding is done
     label = np.empty(3 * m, dtype=np.int64)
     fan_sum = np.empty((3 * m, 3), dtype=np.float64)
     corner_out = np.empty(3 * m, dtype=np.int64)
     source = np.empty(3 * m, dtype=np.int64)
-    k = kr._crease_fans(rows, faces, corner_pos, scale, math.cos(math.radians(crease)) - 1e-12, e1, e2,
-                        bool(weld), np.empty(n + 1, dtype=np.int64), np.empty(3 * m, dtype=np.int64), label,
-                        fan_sum, corner_out, source)
+    k = kr._crease_fans(rows, faces, corner_pos, math.cos(math.radians(crease)) - 1e-12, e1, e2, bool(weld),
+                        np.empty(n + 1, dtype=np.int64), np.empty(3 * m, dtype=np.int64), label, fan_sum,
+                        corner_out, source)
     if weld:
         roots = np.empty(k, dtype=np.int64)
         roots[corner_out] = label

@@ -137,7 +137,7 @@ EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
     "_weld_positions": ("geometry", "void", (
         ("bits", I64M), ("salt", I8), ("table", I64V), ("position", I64V))),
     "_crease_fans": ("geometry", "int64", (
-        ("vertices", F64M), ("faces", I32M), ("corner_pos", I64V), ("scale", F8), ("cos_crease", F8),
+        ("vertices", F64M), ("faces", I32M), ("corner_pos", I64V), ("cos_crease", F8),
         ("e1", I64V), ("e2", I64V), ("weld", B1), ("start", I64V), ("members", I64V), ("parent", I64V),
         ("fan_sum", F64M), ("corner_out", I64V), ("source", I64V))),
     "_shade": ("lighting", "void", (

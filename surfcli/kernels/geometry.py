@@ -151,14 +151,14 @@ def _weld_positions(bits, salt, table, position):
 
 
 @kernel
-def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, e1, e2, weld, start, members, parent,
+def _crease_fans(vertices, faces, corner_pos, cos_crease, e1, e2, weld, start, members, parent,
                  fan_sum, corner_out, source):
     """The fans (and, with weld, the output vertices) of surfcli.mesh.crease_normals.
 
-    vertices (n,3) f8; faces (m,3) i4, corner c = 3 f + k; corner_pos (3m,)
-    i8 the position id (< n, the first vertex there) of each corner; scale a
-    power of two that brings the coordinates into [-1, 1]; cos_crease the
-    cosine of the crease angle; e1, e2 (p,) i8: the two corners that start
+    vertices (n,3) f8, scaled into [-1, 1] (so the cross products neither
+    overflow nor underflow); faces (m,3) i4, corner c = 3 f + k; corner_pos
+    (3m,) i8 the position id (< n, the first vertex there) of each corner;
+    cos_crease the cosine of the crease angle; e1, e2 (p,) i8: the two corners that start
     each edge of exactly two faces wound alike (e1 at the edge's start, e2 at
     its end).  An edge is smooth when its faces' unit normals have a dot
     product of at least cos_crease; its two ends then join the two faces'
@@ -166,7 +166,7 @@ def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, e1, e2, weld, s
     corner).
 
     Out: parent (3m,) i8 the fan (root) of each corner; fan_sum (3m, 3) f8 at
-    each root the sum of its fan's (scaled) cross products (P2-P1) x (P3-P1).
+    each root the sum of its fan's cross products (P2-P1) x (P3-P1).
     With weld, also the output vertices, one per position and fan, numbered
     by position (in id order), then by fan: corner_out (3m,) i8, source (3m,)
     i8 (first k: the input vertex each copies); returns k (0 without weld).
@@ -177,18 +177,7 @@ def _crease_fans(vertices, faces, corner_pos, scale, cos_crease, e1, e2, weld, s
     cross = np.empty((m, 3))
     unit = np.zeros((m, 3))
     for f in range(m):
-        a = faces[f, 0]
-        b = faces[f, 1]
-        c = faces[f, 2]
-        ux = vertices[b, 0] * scale - vertices[a, 0] * scale
-        uy = vertices[b, 1] * scale - vertices[a, 1] * scale
-        uz = vertices[b, 2] * scale - vertices[a, 2] * scale
-        wx = vertices[c, 0] * scale - vertices[a, 0] * scale
-        wy = vertices[c, 1] * scale - vertices[a, 1] * scale
-        wz = vertices[c, 2] * scale - vertices[a, 2] * scale
-        nx = uy * wz - uz * wy
-        ny = uz * wx - ux * wz
-        nz = ux * wy - uy * wx
+        nx, ny, nz = _cross(vertices, faces[f, 0], faces[f, 1], faces[f, 2])
         cross[f, 0] = nx
         cross[f, 1] = ny
         cross[f, 2] = nz

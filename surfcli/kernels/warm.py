@@ -70,7 +70,7 @@ def ensure_compiled() -> tuple[bool, float | None]:
     kg._view_extents(clip[:, :3].copy(), used, np.eye(4), False, np.empty(6))
     kg._weld_positions(clip[:, :3].copy().view(np.int64), 1, np.empty(8, dtype=np.int64), np.empty(3, dtype=np.int64))
     i3 = np.empty(3, dtype=np.int64)
-    kg._crease_fans(clip[:, :3].copy(), faces, np.arange(3), 1.0, 0.5, np.zeros(0, dtype=np.int64),
+    kg._crease_fans(clip[:, :3].copy(), faces, np.arange(3), 0.5, np.zeros(0, dtype=np.int64),
                     np.zeros(0, dtype=np.int64), True, np.empty(4, dtype=np.int64), i3, i3.copy(), np.empty((3, 3)),
                     i3.copy(), i3.copy())
     from . import lines as kn

@@ -180,7 +180,7 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
     nxt = np.arange(3 * m).reshape(m, 3)[:, [1, 2, 0]].reshape(-1)
     a, b = corner_pos, corner_pos[nxt]
     edge = np.minimum(a, b) * n + np.maximum(a, b)                     # one number per undirected edge
-    order = np.argsort(edge, kind="stable")
+    order = np.argsort(edge)                                           # (which of a pair comes first: either)
     edge_sorted = edge[order]
     first = np.flatnonzero(np.r_[True, edge_sorted[1:] != edge_sorted[:-1]])
     pairs = first[np.diff(np.r_[first, 3 * m]) == 2]

@@ -202,10 +202,8 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
                         np.empty(n + 1, dtype=np.int64), np.empty(3 * m, dtype=np.int64), label, fan_sum,
                         corner_out, source)
     if weld:
-        roots = np.empty(k, dtype=np.int64)
-        roots[corner_out] = label
         return (source[:k].copy(), corner_out.reshape(m, 3).astype(np.int32),
-                normalize_rows(fan_sum[roots]).astype(np.float32))
+                normalize_rows(fan_sum[:k]).astype(np.float32))
     # one output vertex per (input vertex, fan), sorted by both
     corner_vertex = faces.reshape(-1).astype(np.int64)
     _, first, new_index = np.unique(corner_vertex * (3 * m) + label, return_index=True, return_inverse=True)

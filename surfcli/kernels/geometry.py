@@ -165,27 +165,25 @@ def _crease_fans(vertices, faces, corner_pos, cos_crease, e1, e2, weld, start, m
     corners there into one fan (union-find; the root is the fan's smallest
     corner).
 
-    Out: parent (3m,) i8 the fan (root) of each corner; fan_sum (3m, 3) f8 at
-    each root the sum of its fan's cross products (P2-P1) x (P3-P1).
-    With weld, also the output vertices, one per position and fan, numbered
-    by position (in id order), then by fan: corner_out (3m,) i8, source (3m,)
-    i8 (first k: the input vertex each copies); returns k (0 without weld).
+    Out: parent (3m,) i8 the fan (root) of each corner; fan_sum (3m, 3) f8
+    the sums of the fans' cross products (P2-P1) x (P3-P1): without weld at
+    each root, with weld in the first k rows, one per output vertex.  With
+    weld, the output vertices are one per position and fan, numbered by
+    position (in id order), then by fan: corner_out (3m,) i8, source (3m,) i8
+    (first k: the input vertex each copies); returns k (0 without weld).
     Scratch: start (n+1,) i8, members (3m,) i8.
     """
     m = faces.shape[0]
     n = start.shape[0] - 1
     cross = np.empty((m, 3))
-    unit = np.zeros((m, 3))
+    inv_length = np.empty(m)
     for f in range(m):
         nx, ny, nz = _cross(vertices, faces[f, 0], faces[f, 1], faces[f, 2])
         cross[f, 0] = nx
         cross[f, 1] = ny
         cross[f, 2] = nz
         length = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if length > 0.0 and math.isfinite(length):
-            unit[f, 0] = nx / length
-            unit[f, 1] = ny / length
-            unit[f, 2] = nz / length
+        inv_length[f] = 1.0 / length if length > 0.0 and math.isfinite(length) else 0.0
     for c in range(3 * m):
         parent[c] = c
     for i in range(e1.shape[0]):
@@ -193,7 +191,8 @@ def _crease_fans(vertices, faces, corner_pos, cos_crease, e1, e2, weld, start, m
         d = e2[i]
         f = c // 3
         g = d // 3
-        if unit[f, 0] * unit[g, 0] + unit[f, 1] * unit[g, 1] + unit[f, 2] * unit[g, 2] < cos_crease:
+        dot = cross[f, 0] * cross[g, 0] + cross[f, 1] * cross[g, 1] + cross[f, 2] * cross[g, 2]
+        if dot * inv_length[f] * inv_length[g] < cos_crease:
             continue
         # c (at the start) meets d's next corner; c's next corner (at the end) meets d
         for x, y in ((c, _next_corner(d)), (_next_corner(c), d)):
@@ -203,15 +202,20 @@ def _crease_fans(vertices, faces, corner_pos, cos_crease, e1, e2, weld, start, m
                 parent[ry] = rx
             elif ry < rx:
                 parent[rx] = ry
-    fan_sum[:] = 0.0
     for c in range(3 * m):
-        r = _root(parent, c)
-        parent[c] = r
-        f = c // 3
-        fan_sum[r, 0] += cross[f, 0]
-        fan_sum[r, 1] += cross[f, 1]
-        fan_sum[r, 2] += cross[f, 2]
+        parent[c] = _root(parent, c)
     if not weld:
+        # the sums at the roots; a root is its fan's smallest corner, so it comes first
+        for c in range(3 * m):
+            r = parent[c]
+            f = c // 3
+            if r == c:
+                fan_sum[r, 0] = 0.0
+                fan_sum[r, 1] = 0.0
+                fan_sum[r, 2] = 0.0
+            fan_sum[r, 0] += cross[f, 0]
+            fan_sum[r, 1] += cross[f, 1]
+            fan_sum[r, 2] += cross[f, 2]
         return 0
     # output vertices: position by position (a counting sort of the corners), one per fan
     for p in range(n + 1):
@@ -234,8 +238,16 @@ def _crease_fans(vertices, faces, corner_pos, cos_crease, e1, e2, weld, start, m
         if corner_out[r] < 0:          # the root's slot holds its fan's output vertex
             corner_out[r] = k
             source[k] = faces[c // 3, c % 3]
+            fan_sum[k, 0] = 0.0        # only the first k rows are written (and so ever touched)
+            fan_sum[k, 1] = 0.0
+            fan_sum[k, 2] = 0.0
             k += 1
-        corner_out[c] = corner_out[r]
+        out = corner_out[r]
+        corner_out[c] = out
+        f = c // 3
+        fan_sum[out, 0] += cross[f, 0]
+        fan_sum[out, 1] += cross[f, 1]
+        fan_sum[out, 2] += cross[f, 2]
     return k
 
 

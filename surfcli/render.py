@@ -383,7 +383,7 @@ def _toward_eye(points: np.ndarray, camera: Camera, offset) -> np.ndarray:
     if eye is None:
         return points - offset * (direction / np.linalg.norm(direction))
     d = eye - points
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):     # far points: n = inf, not moved
         n = np.linalg.norm(d, axis=1, keepdims=True)
         step = np.where(n > offset, offset / n, 0.0)
     return points + step * d

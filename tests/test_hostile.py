@@ -1159,3 +1159,16 @@ def test_far_ground_plane_from_a_file_renders_through_the_cli(runner, tmp_path):
         pictures[name] = png(out)
     assert (pictures["small"] != 255).any(axis=-1).sum() > 200
     assert np.abs(pictures["far"].astype(int) - pictures["small"]).max() <= 1
+
+
+def test_far_lines_at_the_float_limits_warn_nothing():
+    """Line styles on points so far away that |eye - p|^2 overflows: no numpy warning reaches the API user."""
+    import warnings
+    v = np.array([(1e154, 1e154, 1e154), (1.0000001e154, 1e154, 1e154), (1e154, 1.0000001e154, 1e154),
+                  (-1, -1, 0), (1, -1, 0), (0, 1, 0)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for style in ("wireframe", "surface+wireframe"):
+            frame = surfcli.render_mesh(Mesh(v, [[0, 1, 2], [3, 4, 5]]), camera=Camera(W, H, VIEW, PERSP), aa=1,
+                                        shade="none", color=(0, 0, 0), style=style, line_color=(1, 0, 0))
+            assert frame.stats["lines"] == 6 and (frame.color == (255, 0, 0)).all(-1).any()

@@ -21,7 +21,7 @@ triangles that share an edge get the very same clipped corners on it
 :func:`far_faces` picks the faces that need this (from outcodes and corner
 magnitudes, vectorised); :func:`clip_faces` clips them, and
 :func:`split_far_segments` does both for line segments.  Plain Python and
-numpy: such faces are rare, and each costs about half a millisecond.
+numpy: such faces are rare, and each costs about a millisecond.
 """
 
 from __future__ import annotations
@@ -79,12 +79,15 @@ def _outcodes(clip: np.ndarray, scale: np.ndarray, gx: float, gy: float, w_min: 
     return code
 
 
-def _far(pos: np.ndarray, matrix: np.ndarray, prims: np.ndarray, gx: float, gy: float, w_min: float):
-    """(far (c,) bool, size (c,) float64) of primitives prims (c, k) (indices into pos).
+def _far(pos: np.ndarray, matrix: np.ndarray, prims: np.ndarray, gx: float, gy: float, w_min: float,
+         near: float) -> np.ndarray:
+    """Indices (into prims (c, k), indices into pos) of the far primitives, at most
+    MAX_EXACT_FACES of them, the farthest first (then back in their order).
 
     A primitive is far when it is neither wholly inside nor wholly outside one
-    clip plane, and its largest clip coordinate (size, inf on overflow) is
-    more than FAR_RATIO times the least w its visible part can have.
+    clip plane, and its largest clip coordinate (inf on overflow) is more than
+    FAR_RATIO times the least w its visible part can have; near: the near
+    plane's w (:func:`near_w`).
     """
     used, inverse = np.unique(prims, return_inverse=True)
     world = pos[used]
@@ -101,9 +104,12 @@ def _far(pos: np.ndarray, matrix: np.ndarray, prims: np.ndarray, gx: float, gy: 
     # the clipped part's w is at least the near plane's, and at least the
     # corners' least when all are in front of the eye
     w_least = w[inverse].min(axis=1)
-    view = np.maximum(near_w(matrix), np.where(w_least > 0, w_least, 0.0))
+    view = np.maximum(near, np.where(w_least > 0, w_least, 0.0))
     ok = finite[inverse].all(axis=1)
-    return ok & (union != 0) & (inter == 0) & ~(biggest <= FAR_RATIO * view), biggest
+    chosen = np.flatnonzero(ok & (union != 0) & (inter == 0) & ~(biggest <= FAR_RATIO * view))
+    if len(chosen) > MAX_EXACT_FACES:
+        chosen = np.sort(chosen[np.argsort(-biggest[chosen], kind="stable")[:MAX_EXACT_FACES]])
+    return chosen
 
 
 def far_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, candidates: np.ndarray,
@@ -116,12 +122,7 @@ def far_faces(pos: np.ndarray, matrix: np.ndarray, faces: np.ndarray, candidates
     """
     if len(candidates) == 0:
         return np.zeros(0, dtype=np.int64)
-    far, biggest = _far(pos, matrix, faces[candidates], gx, gy, w_min)
-    chosen = candidates[far]
-    if len(chosen) > MAX_EXACT_FACES:
-        order = np.argsort(-biggest[far], kind="stable")[:MAX_EXACT_FACES]
-        chosen = np.sort(chosen[order])
-    return chosen
+    return candidates[_far(pos, matrix, faces[candidates], gx, gy, w_min, near_w(matrix))]
 
 
 def _fractions(values) -> list:
@@ -150,14 +151,12 @@ def split_far_segments(points: np.ndarray, segments: np.ndarray, matrix: np.ndar
     # cheap bound first: no clip coordinate can be far unless some point is big
     with np.errstate(over="ignore", invalid="ignore"):
         bound = (np.abs(m[:, :3]).sum(axis=1) * np.nanmax(np.abs(points), initial=0.0) + np.abs(m[:, 3])).max()
-    if bound <= FAR_RATIO * near_w(m):
+    near = near_w(m)
+    if bound <= FAR_RATIO * near:
         return points, segments, values
-    far, biggest = _far(points, m, segments, gx, gy, 0.0)
-    chosen = np.flatnonzero(far)
+    chosen = _far(points, m, segments, gx, gy, 0.0, near)
     if len(chosen) == 0:
         return points, segments, values
-    if len(chosen) > MAX_EXACT_FACES:
-        chosen = np.sort(chosen[np.argsort(-biggest[chosen], kind="stable")[:MAX_EXACT_FACES]])
     mf = [_fractions(row) for row in m]
     fgx, fgy = Fraction(gx), Fraction(gy)
     new_points, new_values, keep = [], [], np.ones(len(segments), dtype=bool)

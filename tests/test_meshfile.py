@@ -161,7 +161,6 @@ def test_no_normals_when_file_has_none_and_no_crease():
 
 def _cube_soup():
     """A unit cube as 12 triangles that share no vertices (as in an STL file), outward CCW."""
-    from surfcli.mesh import crease_normals  # noqa: F401  (the module under test)
     quads = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 4, 7, 3]]
     corners = np.array([(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)[[0, 1, 3, 2, 4, 5, 7, 6]]
     tris = [[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads]

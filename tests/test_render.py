@@ -723,12 +723,11 @@ def test_front_face_culling_shows_the_inside():
 # ---------------------------------------------------------------------------
 # hidden surfaces: --hidden zbuffer | painter | none
 
-def differing(a, b, tol=1):
+def differing(a, b, tol=0):
     """(H, W) bool: pixels whose colours differ by more than tol levels in some channel.
 
-    Drawing without the depth test takes the rasterizer's generic span loop,
-    whose interpolated colours may round one level apart from the fused
-    depth-tested loop; a wrong triangle changes a pixel by far more.
+    Drawing with and without the depth test runs the same span arithmetic, so
+    a sample drawn by the same triangle has the same bits either way.
     """
     return (np.abs(a.color.astype(int) - b.color.astype(int)) > tol).any(axis=2)
 
@@ -767,6 +766,21 @@ def test_painter_sphere_same_picture_as_zbuffer(shade, aa, azimuth):
     np.testing.assert_array_equal(np.isfinite(z.depth), np.isfinite(p.depth))
     inside = ~bad & np.isfinite(z.depth)
     np.testing.assert_allclose(p.depth[inside], z.depth[inside], rtol=1e-5)
+
+
+@pytest.mark.parametrize("grid", [(20, 20), (150, 150)])
+@pytest.mark.parametrize("aa", [1, 3])
+@pytest.mark.parametrize("hidden", ["painter", "none"])
+def test_painter_and_culled_sphere_are_the_zbuffers_picture_bit_for_bit(grid, aa, hidden):
+    """With --cull back every sample of a closed convex surface is covered by one front face, so the
+    painter's order (and no order at all) must give exactly the z-buffer's pixels: Gouraud colours
+    interpolated without the depth test once rounded a level apart in hundreds of pixels."""
+    opts = dict(u=(0, 2 * math.pi), v=(0, math.pi), grid=grid, size=(400, 300), aa=aa, cull="back")
+    xyz = ("cos(u)*sin(v)", "sin(u)*sin(v)", "cos(v)")
+    z = surfcli.param(*xyz, **opts)
+    p = surfcli.param(*xyz, hidden=hidden, **opts)
+    np.testing.assert_array_equal(p.color, z.color)
+    np.testing.assert_array_equal(p.depth, z.depth)
 
 
 def test_painter_sorts_for_every_view():

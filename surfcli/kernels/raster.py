@@ -427,14 +427,18 @@ def _last_inside(e, s, inv, cap):
 
 
 @kernel
-def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2):
-    """Depth-test columns [i0, i1) of one row and write depth, primitive id and
-    three perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw).
+def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2, test):
+    """Depth-test columns [i0, i1) of one row (every sample passes when test is
+    False) and write depth, primitive id and three perspective-correct varyings
+    a_k = (c_k + i d_k) / (wc + i dw).
 
     Branch-free, with every old value loaded unconditionally.  Depth is
     computed in float64; 1/w and the varyings in float32 (the precision they
-    are stored in), which doubles the vector width.
+    are stored in), which doubles the vector width.  With and without the
+    test the arithmetic is the same, so a sample drawn by the same triangle
+    gets the same bits either way (the painter's picture is the z-buffer's).
     """
+    always = not test
     d = drow[i0:i1]
     p = prow[i0:i1]
     s0 = r0[i0:i1]
@@ -458,7 +462,7 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
         o0 = s0[k]
         o1 = s1[k]
         o2 = s2[k]
-        m = zf < old
+        m = (zf < old) | always
         d[k] = zf if m else old
         p[k] = pid if m else po
         kf = np.float32(k)
@@ -472,9 +476,11 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
 
 
 @kernel
-def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow):
-    """Depth-test columns [i0, i1) of one row, write depth and primitive id, and
-    record the test's outcome (1 or 0) in mrow[i0:i1] (f4) for the varyings."""
+def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow, test):
+    """Depth-test columns [i0, i1) of one row (every sample passes when test is
+    False), write depth and primitive id, and record the test's outcome (1 or
+    0) in mrow[i0:i1] (f4) for the varyings."""
+    always = not test
     d = drow[i0:i1]
     p = prow[i0:i1]
     mk = mrow[i0:i1]
@@ -483,7 +489,7 @@ def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow):
         zf = np.float32(z0 + k * dz)
         old = d[k]
         po = p[k]
-        m = zf < old
+        m = (zf < old) | always
         d[k] = zf if m else old
         p[k] = pid if m else po
         mk[k] = np.float32(1.0) if m else np.float32(0.0)
@@ -754,29 +760,19 @@ def _raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, 
                         for i in range(i0, i1):
                             crow[i] += 1
                     zc = zr - lbx0 * z_di
-                    if depth_test and K == 3:
+                    # the same span code with and without the depth test, so the
+                    # painter's order draws the z-buffer's bits
+                    if K == 3:
                         # the common case (Gouraud colours), fused into one loop
                         wc = wr - lbx0 * w_di
                         _span3(i0, i1, pid, zc, z_di, wc, w_di,
                                a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
                                a_row[2] - lbx0 * a_di[2], a_di[2],
-                               drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl])
-                        continue_rows = True
-                    elif depth_test and K == 0:
-                        _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
-                        continue_rows = True
+                               drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl], depth_test)
                     else:
-                        continue_rows = False
-                    if not continue_rows:
                         # any other varying count: depth and id first (the test's
                         # outcome kept in mrow), then one pass per varying
-                        if depth_test:
-                            _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow)
-                        else:
-                            for i in range(i0, i1):
-                                drow[i] = np.float32(zc + i * z_di)
-                                prow[i] = pid
-                                mrow[i] = 1.0
+                        _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow, depth_test)
                         if K > 0:
                             wc = wr - lbx0 * w_di
                             for i in range(i0, i1):

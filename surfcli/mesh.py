@@ -132,15 +132,130 @@ def averaged_vertex_normals(vertices, faces) -> np.ndarray:
     return out
 
 
+WELD_BITS = 26                 # positions closer than 2^-26 (1.5e-8) of the mesh's size are one position
+SHARE_COS = 0.5                # coincident grid points share a normal where theirs are within 60 degrees
+
+
+def weld_positions(vertices: np.ndarray) -> np.ndarray:
+    """(n,) int64: for each vertex, the first vertex at the same position, up to a tolerance.
+
+    Positions are rounded to a grid whose step is a power of two near 2^-26
+    (about 1.5e-8) of the mesh's largest extent (and at least a few units in
+    the last place of its largest coordinate), so copies of one point that
+    float noise moved apart (0.0 against -2.4e-16 on the seam of a sampled
+    sphere, the 20 copies of its pole) weld, as trimesh's merge tolerance
+    does, while distinct vertices of any real mesh stay apart.  -0.0 and 0.0
+    are one position; vertices with a NaN or infinite coordinate weld to
+    nothing.  The rounding is a power-of-two scaling, exact at every scale.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    n = len(v)
+    keys = np.empty((n, 3), dtype=np.int64)
+    finite = np.isfinite(v).all(axis=1)
+    if finite.any():
+        lo = v[finite].min(axis=0)
+        hi = v[finite].max(axis=0)
+        extent = float((0.5 * hi - 0.5 * lo).max()) * 2.0          # no overflow at 1e308
+        biggest = float(np.maximum(np.abs(lo), np.abs(hi)).max())
+        step = -1074                                                   # exponent of the grid step
+        if extent > 0 and math.isfinite(extent):
+            step = math.frexp(extent)[1] - WELD_BITS
+        if biggest > 0:
+            step = max(step, math.frexp(biggest)[1] - 50)              # a few ulps of the biggest coordinate
+        centre = 0.5 * lo + 0.5 * hi
+        q = np.ldexp(v - centre, -step)                                # exact: a power of two
+        np.rint(q, out=q)
+        keys[finite] = q[finite].astype(np.int64)
+    bad = np.flatnonzero(~finite)
+    if len(bad):                                                       # unique keys: never welded
+        keys[bad, 0] = np.iinfo(np.int64).min
+        keys[bad, 1] = bad
+        keys[bad, 2] = 0
+    from .kernels import registry
+    position = np.empty(n, dtype=np.int64)
+    salt = int.from_bytes(os.urandom(8), "little", signed=True)
+    registry.get()._weld_positions(keys, salt, np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64),
+                                   position)
+    return position
+
+
+def collapsed_faces(faces: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """(m,) bool: the faces with two corners at one welded position (no area at the weld's scale)."""
+    cp = position[faces]
+    return (cp[:, 0] == cp[:, 1]) | (cp[:, 1] == cp[:, 2]) | (cp[:, 0] == cp[:, 2])
+
+
+def shared_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(n, 3) float32 unit vertex normals in which coincident vertices share one where theirs agree.
+
+    For sampled surfaces whose grid meets itself: the seam of a torus or a
+    sphere, the copies of a pole.  Each vertex's own normal is the seed's
+    area-weighted average over its faces; the vertices at one position
+    (:func:`weld_positions`) share the average over all their faces when
+    every own normal there is within 60 degrees of their mean.  Otherwise the
+    position is split by the side its normals face (the two sheets that meet
+    on the seam of a Moebius strip or a Klein bottle, whose normals point
+    opposite ways), each side sharing where its normals agree; vertices that
+    agree with nobody (the apex of a sharp cone) keep their own normal.
+    Vertices with no area around them (a zero own normal) join the first side.
+    """
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    own = averaged_vertex_normals(vertices, faces).astype(np.float64)
+    n = len(vertices)
+    position = weld_positions(vertices)
+    size = np.bincount(position, minlength=n)
+    shared = size[position] > 1
+    if not shared.any():
+        return own.astype(np.float32)
+    members = np.flatnonzero(shared)
+    label = np.arange(n)                                       # the vertex whose cluster each vertex joins
+    zero = ~own[members].any(axis=1)
+
+    def agreeing(idx, group):
+        """For members idx in clusters group (ids < n): whether each cluster's members all agree."""
+        mean = np.zeros((n, 3))
+        for d in range(3):
+            mean[:, d] = np.bincount(group, weights=own[idx, d], minlength=n)
+        unit = normalize_rows(mean)
+        ok = (np.einsum("ij,ij->i", own[idx], unit[group]) >= SHARE_COS) | ~own[idx].any(axis=1)
+        return np.bincount(group, weights=~ok, minlength=n)[group] == 0
+
+    group = position[members]
+    whole = agreeing(members, group)
+    label[members[whole]] = group[whole]
+    rest, rest_group, rest_zero = members[~whole], group[~whole], zero[~whole]
+    if len(rest):
+        # the first vertex of each position with a normal is its reference: split by the side facing it
+        first = np.full(n, n, dtype=np.int64)
+        np.minimum.at(first, rest_group[~rest_zero], rest[~rest_zero])
+        ref = first[rest_group]
+        has_ref = ref < n
+        side = np.zeros(len(rest), dtype=np.int64)
+        side[has_ref] = (np.einsum("ij,ij->i", own[rest[has_ref]], own[ref[has_ref]]) < 0) & ~rest_zero[has_ref]
+        # a cluster id per (position, side): the first vertex of that side
+        key = rest_group * 2 + side
+        rep = np.full(2 * n, n, dtype=np.int64)
+        np.minimum.at(rep, key, rest)
+        cluster = rep[key]
+        ok = agreeing(rest, cluster)
+        label[rest[ok]] = cluster[ok]
+    normals = averaged_vertex_normals(vertices, label[faces].astype(np.int32))
+    return normals[label]
+
+
 DEFAULT_CREASE = 60.0          # degrees: smooth scans and faceted curves, sharp right angles (see crease_normals)
 
 
-def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFAULT_CREASE, weld: bool = True):
+def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFAULT_CREASE, weld: bool = True,
+                   position: np.ndarray | None = None):
     """Smooth vertex normals that keep sharp edges sharp (for meshes without normals).
 
-    Corners are welded by position (so an STL file, whose triangles share no
+    Corners are welded by position, up to the tolerance of
+    :func:`weld_positions` (so an STL file, whose triangles share no
     vertices, or an OBJ file split at its texture seams, shades smoothly
-    across them), then split again at every sharp edge: an edge between two
+    across them, also where float noise moved a seam's copies apart), then
+    split again at every sharp edge: an edge between two
     faces whose normals differ by more than ``crease`` degrees, an edge of
     more than two faces, or one the two faces traverse the same way (their
     windings disagree).  The corners around a position that are connected
@@ -159,27 +274,34 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
     per-vertex attributes follow as attr[source] --, faces (m, 3) int32 into
     the k output vertices, normals (k, 3) float32 unit).  Output vertices
     are numbered by position (in the order of each position's first input
-    vertex; with weld=False by input vertex), then by fan.
+    vertex; with weld=False by input vertex), then by fan.  position, if
+    given, is :func:`weld_positions` of the vertices (computed otherwise).
     """
     faces = np.ascontiguousarray(faces, dtype=np.int32)
     m = len(faces)
     if m == 0:
         return (np.arange(len(vertices)), faces, np.zeros((len(vertices), 3), dtype=np.float32))
-    # one id per distinct position: the first vertex there (-0.0 and 0.0 are one position)
     from .kernels import registry
     kr = registry.get()
     rows = np.ascontiguousarray(np.asarray(vertices, dtype=np.float64) + 0.0)
     n = len(rows)
-    position = np.empty(n, dtype=np.int64)
-    salt = int.from_bytes(os.urandom(8), "little", signed=True)
-    kr._weld_positions(rows.view(np.int64), salt, np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64),
-                       position)
+    # one id per position, equal up to the weld tolerance: the first vertex there
+    if position is None:
+        position = weld_positions(rows)
     corner_pos = np.ascontiguousarray(position[faces].reshape(-1))     # (3m,) corner c = 3 f + k
     # the edges by position that exactly two faces share, wound alike (traversed
     # both ways): corner c starts edge c, which ends at its face's next corner
     nxt = np.arange(3 * m).reshape(m, 3)[:, [1, 2, 0]].reshape(-1)
     a, b = corner_pos, corner_pos[nxt]
     edge = np.minimum(a, b) * n + np.maximum(a, b)                     # one number per undirected edge
+    # a face with two corners welded into one position (a sliver at a pole of
+    # float noise) has no area at the weld's scale: its edges join no fan
+    # (they would make the edges they lie on look non-manifold); see
+    # collapsed_faces, with which loaders drop such faces first
+    cp = corner_pos.reshape(m, 3)
+    collapsed = (cp[:, 0] == cp[:, 1]) | (cp[:, 1] == cp[:, 2]) | (cp[:, 0] == cp[:, 2])
+    if collapsed.any():
+        edge[np.repeat(collapsed, 3)] = -1 - np.flatnonzero(np.repeat(collapsed, 3))    # unique: no pairs
     order = np.argsort(edge)                                           # (which of a pair comes first: either)
     edge_sorted = edge[order]
     first = np.flatnonzero(np.r_[True, edge_sorted[1:] != edge_sorted[:-1]])

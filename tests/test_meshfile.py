@@ -259,6 +259,46 @@ def test_crease_welds_signed_zeros_and_keeps_far_and_tiny_meshes_finite():
         assert len(s) == 4 and np.allclose(n, (0, 0, 1))
 
 
+def test_weld_positions_merges_float_noise_relative_to_the_mesh_size():
+    from surfcli.mesh import weld_positions
+    rng = np.random.default_rng(5)
+    base = rng.uniform(-1, 1, (200, 3))
+    for scale, offset in ((1.0, 0.0), (2.0 ** -600, 0.0), (2.0 ** 600, 0.0), (1e-3, 5.0)):
+        v = base * scale + offset
+        noisy = v * (1 + rng.choice([-1, 1], v.shape) * rng.uniform(0, 4, v.shape) * 2.0 ** -52)
+        zero = np.where(v == 0, -0.0, v)
+        position = weld_positions(np.concatenate([v, noisy, zero]))
+        np.testing.assert_array_equal(position, np.tile(np.arange(200), 3))
+        # distinct points a millionth of the mesh's size apart stay apart
+        apart = v + scale * 1e-6
+        assert (weld_positions(np.concatenate([v, apart])) == np.arange(400)).all()
+    # y = 0.0 against -2.4e-16 (sin(2 pi)), and -0.0: one position; NaN rows weld to nothing
+    v = np.array([(1, 0.0, 0), (1, -2.4e-16, 0), (1, -0.0, 0), (0, 1, 0), (np.nan, 0, 0), (np.nan, 0, 0)])
+    assert weld_positions(v).tolist() == [0, 0, 0, 3, 4, 5]
+
+
+@pytest.mark.parametrize("crease", [60.0, 180.0])
+def test_exported_sphere_welds_its_seam_and_poles(tmp_path, crease):
+    """A sampled sphere written as STL: its seam copies differ by float noise (y = 0.0 against
+    -2.4e-16) and its south pole is 20 points 1e-16 apart; read back, they weld, so the picture
+    has no hard seam and matches the parametric render's."""
+    import surfcli
+    kw = dict(u=(0, 2 * np.pi), v=(0, np.pi), grid=(20, 20), size=(240, 180), aa=1)
+    xyz = ("cos(u)*sin(v)", "sin(u)*sin(v)", "cos(v)")
+    frame = surfcli.param(*xyz, **kw)
+    path = tmp_path / "sph.stl"
+    surfcli.save(frame, mesh=path)
+    mesh = load_mesh(path, crease=crease)
+    assert mesh.n_vertices == 18 * 19 + 2, "one vertex per point of the sphere"
+    back = surfcli.render_file(path, crease=crease, size=(240, 180), aa=1)
+    for azimuth, elevation in ((-60, 30), (0, -70), (180, 10)):
+        a = surfcli.param(*xyz, **kw, azimuth=azimuth, elevation=elevation).color.astype(int)
+        b = surfcli.render_file(path, crease=crease, size=(240, 180), aa=1, azimuth=azimuth,
+                                elevation=elevation).color.astype(int)
+        assert np.abs(a - b).max() <= 2, (azimuth, elevation)
+    assert back.stats["drawn"] > 0
+
+
 def test_stl_torus_loads_smooth_and_renders_like_the_welded_mesh():
     """The sample STL torus: welded to shared vertices, and its picture matches averaging them by hand."""
     import surfcli

@@ -241,6 +241,74 @@ def test_open_surface_seam_not_welded_across_distinct_points():
     assert np.min(n[:, -1] @ [-1.0, 0.0, 0.0]) > 0.95
 
 
+MOBIUS = ("(1+v/2*cos(u/2))*cos(u)", "(1+v/2*cos(u/2))*sin(u)", "v/2*sin(u/2)")
+
+
+def own_side_agreement(m):
+    """For every vertex, the least dot product of its normal with the unit normals of its faces."""
+    c = unit(cross(m.vertices, m.faces))
+    n = m.vertex_normals().astype(float)
+    worst = np.full(m.n_vertices, np.inf)
+    for k in range(3):
+        np.minimum.at(worst, m.faces[:, k], np.einsum("ij,ij->i", n[m.faces[:, k]], c))
+    return worst
+
+
+@pytest.mark.parametrize("grid", [(20, 20), (150, 150), (41, 7)])
+def test_mobius_seam_keeps_each_sheets_normal(grid):
+    """The strip meets itself at u = 0 / 2 pi turned over: the two copies of a seam point have
+    opposite normals, so sharing one (their near-zero sum) drew a dark band along the seam."""
+    m = parametric(*MOBIUS, u=(0.0, TAU), v=(-1.0, 1.0), grid=grid)
+    nu, nv = grid
+    n = m.vertex_normals().astype(float).reshape(nv, nu, 3)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=2), 1.0, atol=1e-5)
+    # the two copies of each seam point: still opposite (one-sided averages), each its own sheet's
+    assert np.einsum("ij,ij->i", n[:, 0], n[:, -1]).max() < -0.7
+    assert own_side_agreement(m).min() > 0.8
+
+
+def test_klein_bottle_seam_keeps_each_sheets_normal():
+    """A Klein bottle (the figure-8 immersion): non-orientable too, its seam keeps both normals."""
+    r = "(2+cos(u/2)*sin(v)-sin(u/2)*sin(2*v))"
+    m = parametric(f"{r}*cos(u)", f"{r}*sin(u)", "sin(u/2)*sin(v)+cos(u/2)*sin(2*v)",
+                   u=(0.0, TAU), v=(0.0, TAU), grid=(60, 40))
+    assert own_side_agreement(m).min() > 0.5
+
+
+@pytest.mark.parametrize("grid", [(20, 20), (150, 150)])
+def test_sphere_poles_and_seam_still_share_one_normal(grid):
+    m = parametric("cos(u)*sin(v)", "sin(u)*sin(v)", "cos(v)", u=(0.0, TAU), v=(0.0, math.pi), grid=grid)
+    nu, nv = grid
+    n = m.vertex_normals().astype(float).reshape(nv, nu, 3)
+    # x_u x x_v of this parametrisation points inward: its outer side is the inside
+    np.testing.assert_allclose(n[0], np.tile((0, 0, -1), (nu, 1)), atol=1e-6)    # the north pole's copies
+    np.testing.assert_allclose(n[-1], np.tile((0, 0, 1), (nu, 1)), atol=1e-6)    # the south pole's (float noise)
+    np.testing.assert_allclose(n[:, 0], n[:, -1], atol=1e-6)                     # the seam
+    v = m.vertices.reshape(nv, nu, 3)
+    assert np.einsum("ij,ij->i", n.reshape(-1, 3), -unit(v.reshape(-1, 3))).min() > 0.99
+
+
+def test_sharp_cone_apex_keeps_the_generators_normals():
+    """The apex of a narrow cone: the copies' normals point all around, they agree with nobody; each
+    keeps its own, which is the cone's exact normal along its generator line."""
+    m = parametric("v*cos(u)/4", "v*sin(u)/4", "v", u=(0.0, TAU), v=(0.0, 1.0), grid=(24, 6))
+    n = m.vertex_normals().astype(float).reshape(6, 24, 3)
+    assert (n[0] @ n[0, 12]).min() < 0, "merged into one normal"
+    # (the apex's last copy touches only a zero-area triangle, which is dropped)
+    assert np.einsum("ij,ij->i", n[0, :-1], n[1, :-1]).min() > 0.95
+    assert own_side_agreement(m).min() > 0.95
+
+
+def test_seam_points_equal_up_to_float_noise_are_welded():
+    """sin(2 pi) is -2.4e-16, not 0: the seam of a cylinder x = cos(u), y = sin(u) still welds."""
+    m = parametric("cos(u)", "sin(u)", "v", u=(0.0, TAU), v=(0.0, 1.0), grid=(16, 3))
+    v = m.vertices.reshape(3, 16, 3)
+    assert (v[:, 0] != v[:, -1]).any(), "test bug: the seam's copies should differ by float noise"
+    n = m.vertex_normals().astype(float).reshape(3, 16, 3)
+    np.testing.assert_allclose(n[:, 0], n[:, -1], atol=1e-7)
+    assert n[:, 0, 0].min() > 0.99
+
+
 # ---------------------------------------------------------------------------
 # the outer side does not depend on the direction a range is given in
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh import Mesh, MeshError, averaged_vertex_normals, drop_bad_faces, grid_faces
+from ..mesh import Mesh, MeshError, averaged_vertex_normals, drop_bad_faces, grid_faces, shared_normals
 from .expression import Expression, compile_expression
 
 DEFAULT_RANGE = (-5.0, 5.0)
@@ -34,25 +34,10 @@ def _finish(vertices, rows, cols, name, flip, weld=False) -> Mesh:
     if len(faces) == 0:
         raise MeshError("nothing to draw: the expression is undefined (NaN or inf) everywhere on the grid")
     if weld:
-        normals = _welded_normals(vertices, faces)
+        normals = shared_normals(vertices, faces)
     else:
         normals = averaged_vertex_normals(vertices, faces)
     return Mesh(vertices, faces, normals=normals, grid=(rows, cols), name=name)
-
-
-def _welded_normals(vertices, faces):
-    """Average normals over vertices at the same position (seams, poles)."""
-    finite = np.isfinite(vertices).all(axis=1)
-    scale = float(np.abs(vertices[finite]).max()) if finite.any() else 1.0
-    q = np.round(np.where(finite[:, None], vertices, 0.0) / (scale * 1e-9 + 1e-300))
-    _, group = np.unique(q, axis=0, return_inverse=True)
-    group = group.ravel()
-    n_groups = int(group.max()) + 1
-    # the faces re-indexed onto one representative vertex per position
-    first = np.full(n_groups, -1, dtype=np.int64)
-    first[group[::-1]] = np.arange(len(group))[::-1]
-    normals = averaged_vertex_normals(vertices[first], group[faces].astype(np.int32))
-    return normals[group]
 
 
 def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT_GRID) -> Mesh:
@@ -82,7 +67,9 @@ def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
     """The surface (u, v) -> (xe, ye, ze) sampled on grid = (nu, nv) points.
 
     Vertex (row r, column c) is at (u_c, v_r).  Coincident grid points (the
-    seam of a closed surface, a pole) share one averaged normal.
+    seam of a closed surface, a pole) share one averaged normal where their
+    normals agree (:func:`surfcli.mesh.shared_normals`); the two sheets on the
+    seam of a non-orientable surface (a Moebius strip) keep their own.
     """
     fns = [e if isinstance(e, Expression) else compile_expression(e, ("u", "v")) for e in (xe, ye, ze)]
     nu, nv = grid

@@ -39,8 +39,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mesh import DEFAULT_CREASE, Mesh, MeshError, averaged_vertex_normals, crease_normals, drop_bad_faces, \
-    normalize_rows
+from ..mesh import DEFAULT_CREASE, Mesh, MeshError, averaged_vertex_normals, collapsed_faces, crease_normals, \
+    drop_bad_faces, normalize_rows, weld_positions
 
 
 class MeshLoadError(MeshError):
@@ -131,8 +131,13 @@ def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> 
             mesh_kwargs["normals"] = _y_up_to_z_up(mesh_kwargs["normals"])
     if crease is not None and mesh_kwargs["normals"] is None:
         plain = mesh_kwargs["colors"] is None and mesh_kwargs["uv"] is None
+        position = weld_positions(mesh_kwargs["vertices"])
+        collapsed = collapsed_faces(mesh_kwargs["faces"], position)
+        if collapsed.any() and not collapsed.all():     # slivers of float noise: no area once welded
+            mesh_kwargs["faces"] = np.ascontiguousarray(mesh_kwargs["faces"][~collapsed])
+            extras["dropped_faces"] = extras.get("dropped_faces", 0) + int(collapsed.sum())
         source, mesh_kwargs["faces"], mesh_kwargs["normals"] = crease_normals(
-            mesh_kwargs["vertices"], mesh_kwargs["faces"], crease, weld=plain)
+            mesh_kwargs["vertices"], mesh_kwargs["faces"], crease, weld=plain, position=position)
         for attr in ("vertices", "colors", "uv"):
             if mesh_kwargs[attr] is not None:
                 mesh_kwargs[attr] = mesh_kwargs[attr][source]

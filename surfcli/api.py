@@ -324,7 +324,12 @@ def save(frame: Frame, image=None, depth=None, mesh=None, camera=None) -> dict:
 
 
 def write_mesh(path, frame: Frame, stage=None) -> None:
-    """The frame's triangles in world space, unused vertices dropped, colours if Gouraud."""
+    """The frame's triangles in world space, unused vertices dropped, lit colours if Gouraud.
+
+    With Gouraud shading the outer side's lit vertex colours are the file's
+    colours (and, in PLY, the inner side's too where they differ), marked as
+    lit, so that reading the file back draws them as they are.
+    """
     from . import output
     from .colors import to_uint8
     m = frame.mesh
@@ -332,8 +337,14 @@ def write_mesh(path, frame: Frame, stage=None) -> None:
     remap = np.full(m.n_vertices, -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     faces = remap[m.faces].astype(np.int32)
-    colors = None if frame.vertex_colors is None else to_uint8(frame.vertex_colors[used])
-    output.write_mesh(path, m.vertices[used], faces, colors, stage=stage)
+    colors = back = None
+    if frame.vertex_colors is not None:
+        colors = to_uint8(frame.vertex_colors[used])
+        if frame.back_vertex_colors is not None:
+            back = to_uint8(frame.back_vertex_colors[used])
+            if np.array_equal(back, colors):
+                back = None
+    output.write_mesh(path, m.vertices[used], faces, colors, stage=stage, back_colors=back, lit=colors is not None)
 
 
 def read_camera(path, max_pixels: int | None = None) -> Camera:

@@ -6,6 +6,7 @@ A :class:`Mesh` holds world-space geometry as structure-of-arrays:
 * ``faces``     : (m, 3) int32, counter-clockwise seen from the outer side
 * ``normals``   : (n, 3) float32 or None, unit vertex normals (outer side)
 * ``colors``    : (n, 4) uint8 or None, per-vertex RGBA from a file
+* ``back_colors``: (n, 4) uint8 or None, the inner side's (PLY files surfcli wrote)
 * ``uv``        : (n, 2) float32 or None, texture coordinates
 * ``grid``      : (rows, cols) or None; set when the vertices are a row-major
   sample grid (function graphs and parametric surfaces), which later passes
@@ -42,6 +43,7 @@ class Mesh:
     grid: tuple[int, int] | None = None   # (rows, cols) when vertices form a grid
     name: str = ""
     extras: dict = field(default_factory=dict)
+    back_colors: np.ndarray | None = None  # (n, 4) uint8, the inner side's (a PLY file surfcli wrote)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -59,6 +61,10 @@ class Mesh:
             self.colors = np.ascontiguousarray(self.colors, dtype=np.uint8)
             if self.colors.shape != (n, 4):
                 raise MeshError("colors must have shape (n, 4) uint8")
+        if self.back_colors is not None:
+            self.back_colors = np.ascontiguousarray(self.back_colors, dtype=np.uint8)
+            if self.back_colors.shape != (n, 4):
+                raise MeshError("back_colors must have shape (n, 4) uint8")
         if self.uv is not None:
             self.uv = np.ascontiguousarray(self.uv, dtype=np.float32)
             if self.uv.shape != (n, 2):

@@ -35,6 +35,11 @@ MESH_FORMATS = (".ply", ".obj", ".stl", ".tri")
 DEPTH_FORMATS = (".npy",)
 JSON_FORMATS = (".json",)
 
+#: The header comments surfcli writes into mesh files and honours when it reads them
+#: (surfcli.sources.meshfile): the file is Z-up; its vertex colours are already lit.
+MARK_UP = "surfcli up=z"
+MARK_LIT = "surfcli colors=lit"
+
 _JPEG_QUALITY = 95
 _ALPHA_FORMATS = (".png", ".tif", ".tiff", ".webp")
 _CHUNK_ROWS = 1 << 17      # rows formatted at a time for the text mesh formats
@@ -287,17 +292,24 @@ def write_json(path, obj, stage: Staged | None = None) -> None:
 # meshes
 
 def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None,
-               stage: Staged | None = None) -> None:
+               stage: Staged | None = None, back_colors: np.ndarray | None = None, lit: bool = False) -> None:
     """Write a triangle mesh; the format follows the extension.
 
     vertices (n, 3) float64 world space; faces (m, 3) int, 0-based,
     counter-clockwise from the outer side; colors (n, 3) uint8 or None
-    ((n, 4) is accepted, alpha is not written).
+    ((n, 4) is accepted, alpha is not written); back_colors (n, 3) uint8 or
+    None, the inner side's (PLY only); lit: the colours are already lit.
 
-    * .ply: binary little-endian, double x y z, uchar red green blue when colors
+    * .ply: binary little-endian, double x y z, uchar red green blue when
+      colors, uchar back_red back_green back_blue when back_colors
     * .obj: ``v x y z [r g b]`` (colours as 0..1 floats) and 1-based ``f`` lines
     * .stl: binary, float32, facet normal (P2-P1)x(P3-P1)/|...| (colours dropped)
     * .tri: the seed's text triangle list, 1-based (colours dropped)
+
+    Every format records, in a header comment that surfcli's reader honours,
+    that the world is Z-up (``surfcli up=z``) and, with lit, that the colours
+    are lit (``surfcli colors=lit``), so reading the file back draws the same
+    picture (:data:`MARK_UP`, :data:`MARK_LIT`).
     """
     p = check_output_path(path, ("mesh",))
     ext = p.suffix.lower()
@@ -319,20 +331,36 @@ def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray
         if c.dtype != np.uint8:
             raise OutputError(f"{p}: colors must be uint8, got {c.dtype}")
         c = np.ascontiguousarray(c[:, :3])
+    b = None
+    if back_colors is not None:
+        b = np.asarray(back_colors)
+        if b.ndim != 2 or b.shape[0] != len(v) or b.shape[1] not in (3, 4) or b.dtype != np.uint8:
+            raise OutputError(f"{p}: back colors must be uint8 of shape (n, 3), got {b.dtype} {b.shape}")
+        b = np.ascontiguousarray(b[:, :3])
     if ext == ".stl" and len(f) >= 2 ** 32:
         raise OutputError(f"{p}: too many triangles for a binary STL file")
-    writer = {".ply": _write_ply, ".obj": _write_obj, ".stl": _write_stl, ".tri": _write_tri}[ext]
-    _atomic_write(p, lambda out: writer(out, v, f, c), stage)
+    marks = [MARK_UP] + ([MARK_LIT] if lit and c is not None else [])
+    if ext == ".ply":
+        _atomic_write(p, lambda out: _write_ply(out, v, f, c, b, marks), stage)
+        return
+    writer = {".obj": _write_obj, ".stl": _write_stl, ".tri": _write_tri}[ext]
+    _atomic_write(p, lambda out: writer(out, v, f, c, marks), stage)
 
 
-def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None) -> None:
+
+def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None, b: np.ndarray | None,
+               marks: list) -> None:
     header = ["ply", "format binary_little_endian 1.0", "comment written by surfcli",
+              *(f"comment {mark}" for mark in marks),
               f"element vertex {len(v)}",
               "property double x", "property double y", "property double z"]
     fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
     if c is not None:
         header += ["property uchar red", "property uchar green", "property uchar blue"]
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    if b is not None:
+        header += ["property uchar back_red", "property uchar back_green", "property uchar back_blue"]
+        fields += [("back_red", "u1"), ("back_green", "u1"), ("back_blue", "u1")]
     header += [f"element face {len(f)}", "property list uchar int vertex_indices", "end_header"]
     out.write(("\n".join(header) + "\n").encode("ascii"))
 
@@ -340,6 +368,8 @@ def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None
     vrec["x"], vrec["y"], vrec["z"] = v[:, 0], v[:, 1], v[:, 2]
     if c is not None:
         vrec["red"], vrec["green"], vrec["blue"] = c[:, 0], c[:, 1], c[:, 2]
+    if b is not None:
+        vrec["back_red"], vrec["back_green"], vrec["back_blue"] = b[:, 0], b[:, 1], b[:, 2]
     out.write(vrec.tobytes())
     frec = np.empty(len(f), dtype=np.dtype([("n", "u1"), ("i", "<i4", (3,))]))
     frec["n"] = 3
@@ -347,8 +377,9 @@ def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None
     out.write(frec.tobytes())
 
 
-def _write_obj(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None) -> None:
+def _write_obj(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None, marks: list) -> None:
     out.write(f"# written by surfcli: {len(v)} vertices, {len(f)} triangles\n".encode("ascii"))
+    out.write("".join(f"# {mark}\n" for mark in marks).encode("ascii"))
     if c is not None:
         out.write(b"# vertex colours: v x y z r g b with r g b in 0..1\n")
     for start in range(0, len(v), _CHUNK_ROWS):
@@ -365,7 +396,7 @@ def _write_obj(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None
         out.write((("f %d %d %d\n" * len(ff)) % tuple(ff.ravel().tolist())).encode("ascii"))
 
 
-def _write_stl(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None) -> None:
+def _write_stl(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None, marks: list) -> None:
     tri = v[f]                                              # (m, 3, 3)
     with np.errstate(invalid="ignore", over="ignore"):
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -377,14 +408,15 @@ def _write_stl(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None
     rec["n"] = normal
     rec["v"] = tri
     # the header must not start with "solid", or readers take the file for ASCII
-    out.write(b"binary STL written by surfcli".ljust(80, b" "))
+    out.write(f"binary STL written by surfcli; {MARK_UP}".encode("ascii").ljust(80, b" "))
     out.write(np.uint32(len(f)).astype("<u4").tobytes())
     out.write(rec.tobytes())
 
 
-def _write_tri(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None) -> None:
+def _write_tri(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None, marks: list) -> None:
     out.write(b"# surfcli triangle list; vertex and triangle numbers are 1-based\n"
               b"# vertex count, then rows 'i x y z'; triangle count, then rows 'i a b c'\n")
+    out.write("".join(f"# {mark}\n" for mark in marks).encode("ascii"))
     out.write(f"{len(v)}\n".encode("ascii"))
     for start in range(0, len(v), _CHUNK_ROWS):
         vv = v[start:start + _CHUNK_ROWS]

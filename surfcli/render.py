@@ -87,6 +87,7 @@ class Frame:
     camera: Camera
     mesh: Mesh                         # the triangles as rasterized (world space, before culling)
     vertex_colors: np.ndarray | None   # (n, 3) float32 outer-side Gouraud colours, if Gouraud
+    back_vertex_colors: np.ndarray | None = None   # (n, 3) float32 inner side's, if Gouraud
     timings: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     _depth_ndc: object = None          # callable -> (H, W) float32 NDC depth at pixel centres
@@ -183,14 +184,57 @@ def bounding_sphere(points: np.ndarray, used: np.ndarray | None = None) -> tuple
 
 
 def _base_colors(mesh: Mesh, settings: RenderSettings):
-    """True colours (front, back): each (3,) or (n, 3) float64."""
+    """True colours (front, back): each (3,) or (n, 3) float64.
+
+    The inner side's default is the file's inner-side colours (a PLY file
+    surfcli wrote) when the file has them and --color does not replace the
+    file's colours, else the outer side's colour.
+    """
     if settings.color is not None:
         front = np.asarray(settings.color, dtype=np.float64)
     elif mesh.colors is not None:
         front = mesh.colors[:, :3].astype(np.float64) / 255.0
     else:
         front = np.asarray(DEFAULT_COLOR, dtype=np.float64)
-    back = front if settings.back_color is None else np.asarray(settings.back_color, dtype=np.float64)
+    if settings.back_color is not None:
+        back = np.asarray(settings.back_color, dtype=np.float64)
+    elif settings.color is None and mesh.back_colors is not None:
+        back = mesh.back_colors[:, :3].astype(np.float64) / 255.0
+    else:
+        back = front
+    return front, back
+
+
+def prelit_sides(mesh: Mesh, settings: RenderSettings) -> tuple[bool, bool]:
+    """(front, back): whether each side's colours are the file's already-lit ones, drawn as they are.
+
+    A mesh file surfcli wrote from a Gouraud render says so in its header
+    (``surfcli colors=lit``); its colours are then the picture's, and lighting
+    them again would darken them.  --color (--back-color for the inner side)
+    replaces them with a true colour that is lit as usual.
+    """
+    if not (mesh.extras.get("lit") and mesh.colors is not None and settings.color is None):
+        return False, False
+    return True, settings.back_color is None
+
+
+def _prelit(mesh: Mesh, settings: RenderSettings, front, back, per_face: bool):
+    """front, back (lit colours) with the sides prelit_sides names replaced by the file's colours, as float32."""
+    use_front, use_back = prelit_sides(mesh, settings)
+    if not (use_front or use_back):
+        return front, back
+    f = mesh.faces
+
+    def drawn(colors):          # (n, 3) per vertex, or per face averaged over its corners
+        if per_face:
+            colors = (colors[f[:, 0]] + colors[f[:, 1]] + colors[f[:, 2]]) / 3.0
+        return np.ascontiguousarray(colors, dtype=np.float32)
+
+    file_front, file_back = _base_colors(mesh, settings)
+    if use_front:
+        front = drawn(file_front)
+    if use_back:
+        back = drawn(file_back)
     return front, back
 
 
@@ -208,7 +252,8 @@ def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere,
     from .shading import shade_points
     lights = _lights(settings, camera, sphere)
     front, back = _base_colors(mesh, settings)
-    return shade_points(mesh.vertices, mesh.vertex_normals(), lights, front, back, workers)
+    lit_front, lit_back = shade_points(mesh.vertices, mesh.vertex_normals(), lights, front, back, workers)
+    return _prelit(mesh, settings, lit_front, lit_back, per_face=False)
 
 
 def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
@@ -222,7 +267,8 @@ def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, wo
         front = (front[f[:, 0]] + front[f[:, 1]] + front[f[:, 2]]) / 3.0
     if back.ndim == 2:
         back = (back[f[:, 0]] + back[f[:, 1]] + back[f[:, 2]]) / 3.0
-    return shade_points(centroids, mesh.face_normals(), lights, front, back, workers)
+    lit_front, lit_back = shade_points(centroids, mesh.face_normals(), lights, front, back, workers)
+    return _prelit(mesh, settings, lit_front, lit_back, per_face=True)
 
 
 def validate_settings(settings: RenderSettings) -> None:
@@ -290,7 +336,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
                        settings.ortho, settings.zoom, used=used)
     with Workers(settings.threads) as workers:
         t = time.perf_counter()
-        vertex_colors = None
+        vertex_colors = back_vertex_colors = None
         face_f = face_b = np.zeros((1, 3), dtype=np.float32)
         var_f = var_b = None
         front, back = _base_colors(mesh, settings)
@@ -301,7 +347,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             mode = MODE_CONSTANT
         elif settings.shade == "gouraud":
             var_f, var_b = shade_vertices(mesh, camera, settings, sphere, workers)
-            vertex_colors = var_f
+            vertex_colors, back_vertex_colors = var_f, var_b
             mode = MODE_VARYINGS
         elif settings.shade == "flat":
             face_f, face_b = shade_faces(mesh, camera, settings, sphere, workers)
@@ -336,7 +382,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             stats = dict(rstats)
             stats["vertices"] = mesh.n_vertices
             return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
-                         timings=timings, stats=stats, _depth_ndc=depth_ndc)
+                         back_vertex_colors=back_vertex_colors, timings=timings, stats=stats,
+                         _depth_ndc=depth_ndc)
         color, centre_depth, rstats = raster.rasterize_resolved(
             mesh.vertices, draw_faces, width, height, aa, mvp, var_f, None if var_b is var_f else var_b,
             cull=settings.cull, depth_test=depth_test, mode=mode, face_front=face_f, face_back=face_b, const_front=cf,
@@ -353,7 +400,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     stats = dict(rstats)
     stats["vertices"] = mesh.n_vertices
     return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
-                 timings=timings, stats=stats, _depth_ndc=depth_ndc)
+                 back_vertex_colors=back_vertex_colors, timings=timings, stats=stats, _depth_ndc=depth_ndc)
 
 
 def wireframe_edges(faces: np.ndarray) -> np.ndarray:

@@ -427,6 +427,73 @@ def test_mesh_out_ply_flat_has_no_colours(runner, tmp_path):
     assert b"red" not in header
 
 
+@pytest.mark.parametrize("ext,name", [("ply", "bunny.ply"), ("obj", "torus.STL")])
+def test_mesh_out_round_trip_draws_the_same_picture(runner, tmp_path, ext, name):
+    """render bunny.ply --mesh-out out.ply, then render out.ply: the same bunny, upright (the file
+    says it is Z-up) and as bright (its colours say they are lit: not lit a second time), up to one
+    level (the colours are stored in 8 bits).  The file keeps the lit colours other tools read.
+    (OBJ has no inner-side colours: a closed torus, whose inside is never seen.)"""
+    import trimesh
+    out = tmp_path / f"out.{ext}"
+    opts = ["--size", "160x120", "--aa", "2"]
+    run(runner, "render", SHARED / name, *opts, "--mesh-out", out, "-o", tmp_path / "a.png")
+    run(runner, "render", out, *opts, "-o", tmp_path / "b.png")
+    a, b = img(tmp_path / "a.png").astype(int), img(tmp_path / "b.png").astype(int)
+    assert np.abs(a - b).max() <= 1
+    frame = surfcli.render_file(SHARED / name, size=(160, 120), aa=2)
+    m = trimesh.load(out, process=False)
+    np.testing.assert_allclose(np.asarray(m.vertices), frame.mesh.vertices[np.unique(frame.mesh.faces)],
+                               rtol=1e-6, atol=1e-12)
+    lit = np.rint(np.clip(frame.vertex_colors[np.unique(frame.mesh.faces)], 0, 1) * 255)
+    assert np.abs(np.asarray(m.visual.vertex_colors)[:, :3] - lit).max() <= 1
+    # and a new view of the file: the same as a new view of the original, colours aside
+    run(runner, "render", out, *opts, "--azimuth", "40", "--shade", "none", "--depth-out", tmp_path / "b.npy",
+        "-o", tmp_path / "b2.png")
+    run(runner, "render", SHARED / name, *opts, "--azimuth", "40", "--depth-out", tmp_path / "a.npy",
+        "-o", tmp_path / "a2.png")
+    np.testing.assert_allclose(np.load(tmp_path / "b.npy"), np.load(tmp_path / "a.npy"), rtol=1e-5)
+
+
+def test_mesh_out_round_trip_keeps_the_inner_sides_colours(runner, tmp_path):
+    """A helicoid, orange inside: PLY keeps the inner side's lit colours too (back_red, ...)."""
+    out = tmp_path / "h.ply"
+    helicoid = ["u*cos(v)", "u*sin(v)", "v/3", "--u", "-1:1", "--v", "0:4*pi", "--back-color", "orange",
+                "--size", "120x90", "--aa", "1"]
+    run(runner, "param", *helicoid, "--mesh-out", out, "-o", tmp_path / "a.png")
+    header = out.read_bytes().split(b"end_header")[0]
+    assert b"comment surfcli up=z" in header and b"comment surfcli colors=lit" in header
+    assert b"property uchar back_red" in header
+    run(runner, "render", out, "--size", "120x90", "--aa", "1", "-o", tmp_path / "b.png")
+    a, b = img(tmp_path / "a.png").astype(int), img(tmp_path / "b.png").astype(int)
+    assert (np.abs(a - (255, 165, 0)).sum(axis=2) < 200).sum() > 100, "test bug: no inner side seen"
+    assert np.abs(a - b).max() <= 1
+    # --color replaces the file's colours and lights them again; --up y still turns the file
+    run(runner, "render", out, "--size", "120x90", "--aa", "1", "--color", "white", "-o", tmp_path / "c.png")
+    assert np.abs(img(tmp_path / "c.png").astype(int) - b).max() > 20
+    m = surfcli.load(out, up="y")
+    assert m.extras["up"] == "y" and m.extras.get("lit")
+
+
+@pytest.mark.parametrize("ext", ["stl", "tri", "ply"])
+def test_mesh_out_without_colours_round_trips_upright(runner, tmp_path, ext):
+    out = tmp_path / f"m.{ext}"
+    run(runner, "render", SHARED / "bunny.ply", "--shade", "flat", *SMALL, "--mesh-out", out,
+        "-o", tmp_path / "a.png")
+    m = surfcli.load(out)
+    assert m.extras["up"] == "z" and not m.extras.get("lit")
+    original = surfcli.load(SHARED / "bunny.ply")
+    np.testing.assert_allclose(m.bounds(), original.bounds(), rtol=1e-5, atol=1e-6)
+
+
+def test_mesh_out_marks_cannot_be_posed_by_data():
+    from surfcli.sources.meshfile import surfcli_marks
+    assert surfcli_marks(b"ply\nformat ascii 1.0\ncomment surfcli up=z\nend_header\n", ".ply") == {"up": "z"}
+    assert surfcli_marks(b"ply\nformat ascii 1.0\nend_header\ncomment surfcli up=z\n", ".ply") == {}
+    assert surfcli_marks(b"# surfcli up=z\n# surfcli colors=lit\nv 0 0 0\n", ".obj") == {"up": "z", "colors": "lit"}
+    assert surfcli_marks(b"v 0 0 0\n# surfcli up=z\n", ".obj") == {}
+    assert surfcli_marks(b"# surfcli up=x\n", ".obj") == {}
+
+
 def test_mesh_out_obj(runner, tmp_path):
     out = write_mesh_out(runner, tmp_path, "obj")
     lines = out.read_text().splitlines()

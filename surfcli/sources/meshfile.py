@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import stat
 import struct
 import types
@@ -69,6 +70,40 @@ def default_up(path) -> str:
     return "y" if Path(path).suffix.lower() in _Y_UP else "z"
 
 
+_MARK = re.compile(rb"\bsurfcli\s+(up|colors)=([a-z]+)")
+
+
+def surfcli_marks(head: bytes, ext: str) -> dict:
+    """What a file surfcli wrote says of itself in its header comments (surfcli.output.MARK_UP,
+    MARK_LIT): {"up": "z", "colors": "lit"}, or only what is there ({} for other files).
+
+    Read from PLY header comments, OBJ and .tri comment lines before the data
+    and the 80-byte header of a binary STL, so that text further in the file
+    cannot pose as a mark.
+    """
+    if ext == ".ply":
+        end = head.find(b"end_header")
+        lines = [line for line in head[:max(end, 0)].splitlines() if line.startswith(b"comment ")]
+    elif ext in (".obj", ".tri"):
+        lines = []
+        for line in head.splitlines():
+            stripped = line.strip()
+            if stripped and not stripped.startswith(b"#"):
+                break
+            lines.append(stripped)
+    elif ext == ".stl" and not head.lstrip().lower().startswith(b"solid"):
+        lines = [head[:80]]
+    else:
+        return {}
+    marks = {}
+    for line in lines:
+        for key, value in _MARK.findall(line):
+            key, value = key.decode(), value.decode()
+            if (key, value) in (("up", "y"), ("up", "z"), ("colors", "lit")):
+                marks[key] = value
+    return marks
+
+
 def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> Mesh:
     """Read a mesh file into a world-space, Z-up :class:`Mesh`.
 
@@ -91,13 +126,14 @@ def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> 
     up_key = str(up).lower()
     if up_key not in ("auto", "y", "z"):
         raise MeshLoadError(f"{name}: unknown up axis {up!r} (use auto, y or z)")
-    if up_key == "auto":
-        up_key = default_up(p)
     if crease is not None and not (0.0 <= crease <= 180.0):
         raise MeshLoadError(f"{name}: crease angle must be 0..180 degrees, got {crease!r}")
 
     size, head = _open_checks(p, name)
     _precheck(p, name, ext, size, head)
+    marks = surfcli_marks(head, ext)
+    if up_key == "auto":
+        up_key = marks.get("up") or default_up(p)
 
     extras: dict = {}
     try:
@@ -130,7 +166,7 @@ def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> 
         if mesh_kwargs["normals"] is not None:
             mesh_kwargs["normals"] = _y_up_to_z_up(mesh_kwargs["normals"])
     if crease is not None and mesh_kwargs["normals"] is None:
-        plain = mesh_kwargs["colors"] is None and mesh_kwargs["uv"] is None
+        plain = mesh_kwargs["colors"] is None and mesh_kwargs["uv"] is None and mesh_kwargs["back_colors"] is None
         position = weld_positions(mesh_kwargs["vertices"])
         collapsed = collapsed_faces(mesh_kwargs["faces"], position)
         if collapsed.any() and not collapsed.all():     # slivers of float noise: no area once welded
@@ -138,11 +174,13 @@ def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> 
             extras["dropped_faces"] = extras.get("dropped_faces", 0) + int(collapsed.sum())
         source, mesh_kwargs["faces"], mesh_kwargs["normals"] = crease_normals(
             mesh_kwargs["vertices"], mesh_kwargs["faces"], crease, weld=plain, position=position)
-        for attr in ("vertices", "colors", "uv"):
+        for attr in ("vertices", "colors", "uv", "back_colors"):
             if mesh_kwargs[attr] is not None:
                 mesh_kwargs[attr] = mesh_kwargs[attr][source]
         extras["crease"] = float(crease)
     extras["up"] = up_key
+    if marks.get("colors") == "lit" and mesh_kwargs["colors"] is not None:
+        extras["lit"] = True                  # a Gouraud render's colours: draw them as they are
     extras.pop("point_cloud", None)
     extras.pop("drop_reasons", None)
     return Mesh(name=p.name, extras=extras, **mesh_kwargs)
@@ -446,6 +484,7 @@ class _Part:
         self.uv = uv                  # (n, 2) float or None
         self.texture = texture        # PIL image or None
         self.transform = transform    # (4, 4) float64 or None
+        self.back_colors = None       # (n, 4) uint8 or None: the inner side's (PLY back_red...)
 
 
 def _trimesh_parts(p: Path, ext: str, extras: dict) -> list[_Part]:
@@ -522,7 +561,29 @@ def _part_from_trimesh(geom, transform) -> _Part:
         if u is not None and np.shape(u) == (n, 2):
             uv = np.asarray(u, dtype=np.float64)
             texture = _material_image(getattr(visual, "material", None))
-    return _Part(vertices, faces, normals, colors, uv, texture, transform)
+    part = _Part(vertices, faces, normals, colors, uv, texture, transform)
+    if colors is not None and kind == "vertex":
+        part.back_colors = _ply_back_colors(geom, n)
+    return part
+
+
+def _ply_back_colors(geom, n: int):
+    """(n, 4) uint8 from a PLY file's back_red, back_green, back_blue vertex properties, or None."""
+    try:
+        data = geom.metadata["_ply_raw"]["vertex"]["data"]
+        names = data.dtype.names or ()
+    except (AttributeError, KeyError, TypeError):
+        return None
+    keys = ("back_red", "back_green", "back_blue")
+    if not all(k in names for k in keys) or len(data) != n:
+        return None
+    out = np.full((n, 4), 255, dtype=np.uint8)
+    for ch, key in enumerate(keys):
+        column = np.asarray(data[key]).reshape(n)
+        if not np.issubdtype(column.dtype, np.integer):
+            return None
+        out[:, ch] = np.clip(column, 0, 255)
+    return out
 
 
 def _face_to_vertex_colors(n: int, faces: np.ndarray, face_colors: np.ndarray) -> np.ndarray:
@@ -647,7 +708,7 @@ def _clean_part(part: _Part, extras: dict) -> None:
         remap = np.cumsum(used) - 1
         f = remap[f].astype(np.int32)
         v = v[used]
-        for attr in ("normals", "colors", "uv"):
+        for attr in ("normals", "colors", "uv", "back_colors"):
             a = getattr(part, attr)
             if a is not None:
                 setattr(part, attr, a[used])
@@ -704,7 +765,7 @@ def _merge(parts: list[_Part], extras: dict) -> dict:
     parts = [part for part in parts if len(part.faces)]
     if not parts:
         return {"vertices": np.zeros((0, 3)), "faces": np.zeros((0, 3), np.int32),
-                "normals": None, "colors": None, "uv": None}
+                "normals": None, "colors": None, "uv": None, "back_colors": None}
 
     offsets = np.cumsum([0] + [len(part.vertices) for part in parts[:-1]])
     vertices = np.concatenate([part.vertices for part in parts])
@@ -720,9 +781,11 @@ def _merge(parts: list[_Part], extras: dict) -> dict:
                 chunks.append(part.normals)
         normals = np.concatenate(chunks).astype(np.float32)
 
-    colors = None
+    colors = back_colors = None
     if all(part.colors is not None for part in parts):
         colors = np.concatenate([part.colors for part in parts])
+        if all(part.back_colors is not None for part in parts):
+            back_colors = np.concatenate([part.back_colors for part in parts])
 
     uv = None
     if all(part.uv is not None for part in parts):
@@ -737,4 +800,5 @@ def _merge(parts: list[_Part], extras: dict) -> dict:
         elif len(images) > 1:
             extras["texture_error"] = "several textures in one file are not supported"
 
-    return {"vertices": vertices, "faces": faces, "normals": normals, "colors": colors, "uv": uv}
+    return {"vertices": vertices, "faces": faces, "normals": normals, "colors": colors, "uv": uv,
+            "back_colors": back_colors}

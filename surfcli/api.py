@@ -270,19 +270,21 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), *
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
-def load(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> Mesh:
+def load(path, up: str = "auto", crease: float | str | None = "auto") -> Mesh:
     """Load a mesh file (OBJ, STL, PLY, OFF, glTF/GLB, .tri) into a world-space, Z-up Mesh.
 
-    crease: for files without vertex normals, the angle in degrees below which
-    edges are smoothed over (see :func:`surfcli.mesh.crease_normals`); None
-    keeps the file's vertices as they are.
+    crease: "auto" keeps the file's vertex normals and gives a file without
+    them crease-angle normals at 60 degrees (see
+    :func:`surfcli.mesh.crease_normals`); an angle in degrees (0..180) makes
+    crease normals from the geometry, replacing the file's (as ``--crease``
+    does); None keeps the file's vertices as they are.
     """
     from .sources.meshfile import load_mesh
     return load_mesh(path, up=up, crease=crease)
 
 
-def render_file(path, up: str = "auto", crease: float | None = DEFAULT_CREASE, **options) -> Frame:
-    """Render a mesh file (any format :func:`load` reads)."""
+def render_file(path, up: str = "auto", crease: float | str | None = "auto", **options) -> Frame:
+    """Render a mesh file (any format :func:`load` reads; ``up`` and ``crease`` as there)."""
     settings = settings_from(**options)
     preflight(settings)
     jit = _warm()

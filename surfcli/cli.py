@@ -604,7 +604,7 @@ CREASE = 60.0           # degrees; surfcli.mesh.DEFAULT_CREASE (not imported: --
 
 
 def _crease(value, param, ctx):
-    if not 0.0 <= value <= 180.0:
+    if value is not None and not 0.0 <= value <= 180.0:
         raise click.BadParameter(f"{value:g} is not an angle from 0 to 180 degrees", ctx=ctx, param=param)
     return value
 
@@ -624,11 +624,12 @@ Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
               help="The file's up axis.")
-@click.option("--crease", type=FloatType(), default=CREASE, show_default=True, metavar="DEGREES",
+@click.option("--crease", type=FloatType(), default=None, metavar="DEGREES",
               callback=lambda ctx, param, value: _crease(value, param, ctx),
-              help="For files without vertex normals: shade smoothly across edges where the faces' normals "
+              help="Make normals from the geometry: shade smoothly across edges where the faces' normals "
                    "differ by at most this angle (corners at one position are welded), keep sharper "
-                   "edges sharp.  0: faceted; 180: smooth everywhere.")
+                   "edges sharp.  0: faceted; 180: smooth everywhere.  Given, it replaces the file's own "
+                   f"vertex normals.  [default: the file's normals; for a file without them, {CREASE:g}]")
 @render_options("the mesh file's name with .png, in the current folder")
 @click.pass_context
 def render(ctx, file, up, crease, **opts):
@@ -638,6 +639,7 @@ def render(ctx, file, up, crease, **opts):
     default_output = Path(file).with_suffix(".png").name
     if Path(default_output).resolve() == Path(file).resolve():
         default_output = Path(file).stem + "-render.png"
+    crease = "auto" if crease is None else crease
     _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, **s), opts,
          inputs=(file,))
 

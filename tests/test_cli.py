@@ -956,6 +956,31 @@ def test_render_crease_option(runner, tmp_path):
     assert "--crease DEGREES" in run(runner, "render", "--help").output
 
 
+@pytest.mark.parametrize("name", ["suzanne.ply", "fandisk.obj", "Duck.glb"])
+def test_explicit_crease_replaces_the_files_normals(runner, tmp_path, name):
+    """An explicit --crease recomputes normals from the geometry even where the file has its own;
+    without it the file's normals are kept."""
+    path = SHARED / name
+    kept = surfcli.load(path)
+    assert kept.normals is not None and not kept.extras.get("file_normals_replaced"), "test bug: no normals"
+    faceted = surfcli.load(path, crease=0)
+    assert faceted.extras.get("file_normals_replaced") and faceted.extras["crease"] == 0.0
+    t = faceted.vertices[faceted.faces]
+    own = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    ok = np.linalg.norm(own, axis=1) > 1e-12 * np.abs(t).max() ** 2
+    own = own[ok] / np.linalg.norm(own[ok], axis=1, keepdims=True)
+    for k in range(3):           # crease 0: every corner has its own face's normal
+        np.testing.assert_allclose(faceted.normals[faceted.faces[ok, k]], own, atol=1e-5)
+    pictures = []
+    for extra in ([], ["--crease", "0"]):
+        out = tmp_path / f"p{len(extra)}.png"
+        run(runner, "render", path, "--size", "96x72", "--aa", "1", "-o", out, *extra)
+        pictures.append(img(out).astype(int))
+    assert np.abs(pictures[0] - pictures[1]).max() > 8
+    help_text = " ".join(run(runner, "render", "--help").output.split())
+    assert "replaces the file's own vertex normals" in help_text
+
+
 @pytest.mark.parametrize("value", ["-1", "180.5", "nan", "inf", "sharp"])
 def test_render_crease_rejects_bad_angles(runner, tmp_path, value):
     path = SHARED / "torus.STL"

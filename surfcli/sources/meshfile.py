@@ -13,9 +13,9 @@ Conventions of the result:
 
 * winding and face order are the file's; counter-clockwise is the outer side;
 * ``normals`` are the file's vertex normals (renormalised); for a file
-  without them, smooth normals with sharp edges kept (``crease``, see
-  :func:`surfcli.mesh.crease_normals`), for which vertices on sharp edges are
-  copied, or None with ``crease=None``;
+  without them, or with an explicit ``crease`` angle, smooth normals with
+  sharp edges kept (see :func:`surfcli.mesh.crease_normals`), for which
+  vertices on sharp edges are copied, or None with ``crease=None``;
 * ``uv`` follows the OBJ/OpenGL convention trimesh uses for every format:
   (0, 0) is the bottom-left corner of the texture image, v grows upwards
   (texel row = (1 - v) * (h - 1));
@@ -104,16 +104,20 @@ def surfcli_marks(head: bytes, ext: str) -> dict:
     return marks
 
 
-def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> Mesh:
+def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Mesh:
     """Read a mesh file into a world-space, Z-up :class:`Mesh`.
 
-    ``up`` is the file's up axis: "auto" (see :func:`default_up`), "y" (the
-    file is rotated (x, y, z) -> (x, -z, y)) or "z" (kept as is).
-    ``crease``: for a file without vertex normals, smooth normals are made by
-    :func:`surfcli.mesh.crease_normals` (corners welded by position, edges
-    sharper than this many degrees kept sharp; vertices on them are copied);
-    None keeps the file's vertices and leaves the normals to the renderer's
-    plain per-vertex average.
+    ``up`` is the file's up axis: "auto" (what a file surfcli wrote says of
+    itself, else :func:`default_up`), "y" (the file is rotated
+    (x, y, z) -> (x, -z, y)) or "z" (kept as is).
+    ``crease``: "auto" keeps the file's vertex normals and gives a file
+    without them smooth normals made by :func:`surfcli.mesh.crease_normals`
+    at the default angle (corners welded by position, edges sharper than
+    that kept sharp; vertices on them are copied); a number of degrees makes
+    such normals from the geometry whether or not the file has normals
+    (replacing the file's); None keeps the file's vertices and normals as
+    they are and leaves a file without normals to the renderer's plain
+    per-vertex average.
     Raises :class:`MeshLoadError` for every problem with the file.
     """
     name = str(path)
@@ -126,8 +130,15 @@ def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> 
     up_key = str(up).lower()
     if up_key not in ("auto", "y", "z"):
         raise MeshLoadError(f"{name}: unknown up axis {up!r} (use auto, y or z)")
-    if crease is not None and not (0.0 <= crease <= 180.0):
-        raise MeshLoadError(f"{name}: crease angle must be 0..180 degrees, got {crease!r}")
+    replace_normals = crease is not None and not (isinstance(crease, str) and crease == "auto")
+    if replace_normals:
+        if isinstance(crease, (bool, np.bool_)) or not isinstance(crease, (int, float, np.integer, np.floating)) \
+                or not 0.0 <= float(crease) <= 180.0:
+            raise MeshLoadError(f"{name}: crease must be 'auto', None or an angle of 0..180 degrees, "
+                                f"got {crease!r}")
+        crease = float(crease)
+    elif crease is not None:
+        crease = DEFAULT_CREASE
 
     size, head = _open_checks(p, name)
     _precheck(p, name, ext, size, head)
@@ -165,6 +176,9 @@ def load_mesh(path, up: str = "auto", crease: float | None = DEFAULT_CREASE) -> 
         mesh_kwargs["vertices"] = _y_up_to_z_up(mesh_kwargs["vertices"])
         if mesh_kwargs["normals"] is not None:
             mesh_kwargs["normals"] = _y_up_to_z_up(mesh_kwargs["normals"])
+    if replace_normals and mesh_kwargs["normals"] is not None:
+        mesh_kwargs["normals"] = None             # an explicit crease angle: normals from the geometry
+        extras["file_normals_replaced"] = True
     if crease is not None and mesh_kwargs["normals"] is None:
         plain = mesh_kwargs["colors"] is None and mesh_kwargs["uv"] is None and mesh_kwargs["back_colors"] is None
         position = weld_positions(mesh_kwargs["vertices"])

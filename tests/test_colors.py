@@ -82,8 +82,8 @@ def test_returns_fresh_array():
 
 
 @pytest.mark.parametrize("text", [
-    "", "   ", "notacolor", "reddish", "#12", "#1234", "#12345g", "#", "12345",
-    "0.2,0.4", "0.2,0.4,0.8,1", "0.2,x,0.8", "1.5,0,0", "-0.1,0,0", "nan,0,0",
+    "", "   ", "notacolor", "reddish", "#12", "#12345", "#12345g", "#1234567", "#123456789", "#", "12345",
+    "0.2,0.4", "0.2,0.4,0.8,1,1", "0.2,0.4,0.8,2", "0.2,x,0.8", "rgb(1,2)", "1.5,0,0", "-0.1,0,0", "nan,0,0",
     "inf,0,0", "255,0,0", "0.2,,0.8",
 ])
 def test_errors_quote_text_and_list_forms(text):
@@ -118,3 +118,50 @@ def test_to_uint8_keeps_shape():
 
 def test_parse_then_to_uint8_round_trips_hex():
     np.testing.assert_array_equal(to_uint8(parse_color("#3366cc")), [0x33, 0x66, 0xCC])
+
+
+# ---------------------------------------------------------------------------
+# every CSS name, from Pillow; alpha forms
+
+def test_every_css_name_pillow_knows_is_accepted():
+    from PIL import ImageColor
+    assert len(ImageColor.colormap) >= 147
+    for name in ImageColor.colormap:
+        np.testing.assert_allclose(parse_color(name) * 255, ImageColor.getrgb(name)[:3], atol=1e-9)
+        np.testing.assert_array_equal(parse_color(name.upper()), parse_color(name))
+    for name in ("rebeccapurple", "darkslategrey", "lightgoldenrodyellow", "papayawhip", "mediumaquamarine"):
+        assert name in COLOR_NAMES
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("#f808", (255, 136, 0, 136)),
+    ("#ff880080", (255, 136, 0, 128)),
+    ("#FF8800", (255, 136, 0, 255)),
+    ("0.2,0.4,0.8,0.5", (51, 102, 204, 127.5)),
+    ("0.2,0.4,0.8", (51, 102, 204, 255)),
+    ("rgb(255, 128, 0)", (255, 128, 0, 255)),
+    ("rgba(255,128,0,64)", (255, 128, 0, 64)),
+    ("hsl(120, 100%, 50%)", (0, 255, 0, 255)),
+    ("tomato", (255, 99, 71, 255)),
+])
+def test_rgba_forms(text, expected):
+    from surfcli.colors import parse_rgba
+    rgba = parse_rgba(text)
+    assert rgba.shape == (4,) and rgba.dtype == np.float64
+    np.testing.assert_allclose(rgba * 255, expected, atol=1e-9)
+    np.testing.assert_array_equal(parse_color(text), rgba[:3])
+
+
+def test_unknown_name_suggests_close_ones():
+    with pytest.raises(ValueError) as info:
+        parse_color("steelblu")
+    assert "did you mean steelblue" in str(info.value)
+
+
+def test_coerce_rgba_names_the_argument():
+    from surfcli.colors import coerce_rgba
+    assert coerce_rgba((0.1, 0.2, 0.3)) == (0.1, 0.2, 0.3, 1.0)
+    assert coerce_rgba("#00000080") == (0.0, 0.0, 0.0, 128 / 255)
+    for bad in ((1, 2, 3), (0.1, 0.2), "nope", 5, (0.1, float("nan"), 0.2)):
+        with pytest.raises(ValueError, match="background"):
+            coerce_rgba(bad, "background")

@@ -763,13 +763,56 @@ def test_unreadable_file(tmp_path, monkeypatch):
         path.chmod(0o644)
 
 
-def test_unsupported_extension_checked_before_reading(tmp_path, monkeypatch):
-    def boom(*args, **kwargs):
-        raise AssertionError("file was opened")
-    monkeypatch.setattr(meshfile, "open", boom, raising=False)
-    monkeypatch.setattr(meshfile, "_open_checks", boom)
-    with pytest.raises(MeshLoadError, match=r"\.3mf.*supported: .*\.obj"):
-        load_mesh(tmp_path / "model.3mf")
+def test_unsupported_extension_with_unknown_contents(tmp_path):
+    """An extension surfcli does not read is refused once the contents show no format it knows
+    (a 3MF file is a zip archive); a missing file says so."""
+    path = tmp_path / "model.3mf"
+    path.write_bytes(b"PK\x03\x04" + bytes(200))
+    with pytest.raises(MeshLoadError, match=r"\.3mf.*contents.*supported: .*\.obj"):
+        load_mesh(path)
+    with pytest.raises(MeshLoadError, match="no such file"):
+        load_mesh(tmp_path / "missing.3mf")
+
+
+SNIFFED = [("bunny.ply", "bunny.stl", "PLY", "STL"), ("torus.STL", "torus.obj", "STL", "OBJ"),
+           ("fandisk.obj", "fandisk.stl", "OBJ", "STL"), ("Duck.glb", "duck.ply", "GLB", "PLY"),
+           ("suzanne.ply", "suzanne.off", "PLY", "OFF"), ("bunny.ply", "bunny.dat", "PLY", None)]
+
+
+@pytest.mark.parametrize("source,name,actual,claimed", SNIFFED)
+def test_mesh_files_are_recognised_by_their_contents(tmp_path, source, name, actual, claimed):
+    """A PLY named .stl used to fail with 'header announces 1886351984 triangles': the contents
+    decide, with a warning saying what the file looks like; the mesh is the one its real name gives."""
+    from surfcli.notices import SurfcliWarning
+    path = tmp_path / name
+    path.write_bytes(sample(source).read_bytes())
+    with pytest.warns(SurfcliWarning) as record:
+        mesh = load_mesh(path)
+    message = str(record[0].message)
+    assert f"looks like {actual}" in message and (claimed is None or f"not {claimed}" in message)
+    reference = load_mesh(sample(source))
+    assert mesh.n_faces == reference.n_faces
+    np.testing.assert_allclose(mesh.vertices, reference.vertices)
+
+
+def test_sniffing_stays_quiet_for_right_names_and_unknown_bytes(tmp_path):
+    import warnings
+    from surfcli.sources.meshfile import sniff_format
+    for source, ext in (("bunny.ply", ".ply"), ("torus.STL", ".stl"), ("fandisk.obj", ".obj"),
+                        ("Duck.glb", ".glb"), ("busted.STL", ".stl")):
+        data = sample(source).read_bytes()
+        assert sniff_format(data[:1 << 16], len(data)) in (ext, None)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                load_mesh(sample(source))
+            except MeshLoadError:
+                assert source == "busted.STL"
+    assert sniff_format(bytes(range(256)) * 4, 1024) is None
+    assert sniff_format(b"4\n1 0 0 0\n2 1 0 0\n", 20) == ".tri"
+    assert sniff_format(b"OFF\n3 1 0\n", 11) == ".off"
+    assert sniff_format(b"solid x\n facet normal 0 0 1\n", 29) == ".stl"
+    assert sniff_format(b'{"asset": {"version": "2.0"}}', 29) == ".gltf"
 
 
 def test_trimesh_not_imported_by_module_import():

@@ -40,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..notices import warn
 from ..mesh import DEFAULT_CREASE, Mesh, MeshError, averaged_vertex_normals, collapsed_faces, crease_normals, \
     drop_bad_faces, normalize_rows, weld_positions
 
@@ -68,6 +69,44 @@ def default_up(path) -> str:
     """The up axis a file of this type usually has: "y" for glTF/GLB, OBJ and PLY (the
     Stanford scans and Blender exports), "z" for STL, OFF and .tri (CAD, 3D printing)."""
     return "y" if Path(path).suffix.lower() in _Y_UP else "z"
+
+
+_NUMBER = rb"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_TRI_START = re.compile(rb"\s*\d+\s*\n\s*\d+\s+" + _NUMBER + rb"\s+" + _NUMBER + rb"\s+" + _NUMBER + rb"\s*\n")
+_OBJ_LINE = re.compile(rb"^(?:v|vt|vn|f|o|g|s|mtllib|usemtl)\s", re.M)
+
+
+def sniff_format(head: bytes, size: int) -> str | None:
+    """The format a file's first bytes show (".ply", ".glb", ".gltf", ".off", ".stl", ".obj", ".tri"),
+    or None when they show none clearly (the extension then decides).
+
+    Magic numbers first (``ply``, ``glTF``, ``OFF``), then a binary STL's
+    triangle count matching the file size exactly, an ASCII STL's ``solid``
+    ... ``facet``, a glTF JSON object with an ``asset``, OBJ statements, and
+    the seed's .tri counts.
+    """
+    if head.startswith((b"ply\n", b"ply\r\n")):
+        return ".ply"
+    if head.startswith(b"glTF"):
+        return ".glb"
+    if len(head) >= 84 and 84 + 50 * struct.unpack_from("<I", head, 80)[0] == size:
+        return ".stl"
+    text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
+    if b"\0" in head:
+        return None
+    first = text.split(None, 1)[0] if text.split(None, 1) else b""
+    if first in (b"OFF", b"COFF", b"NOFF", b"CNOFF", b"STOFF", b"4OFF", b"nOFF") or \
+            (first.endswith(b"OFF") and len(first) <= 6 and first.isalpha()):
+        return ".off"
+    if text[:5].lower() == b"solid" and b"facet" in text.lower():
+        return ".stl"
+    if text.startswith(b"{") and b'"asset"' in text:
+        return ".gltf"
+    if _TRI_START.match(re.sub(rb"(?m)#.*$", b"", head)):
+        return ".tri"
+    if _OBJ_LINE.search(head) and re.search(rb"(?m)^v\s", head):
+        return ".obj"
+    return None
 
 
 _MARK = re.compile(rb"\bsurfcli\s+(up|colors)=([a-z]+)")
@@ -123,10 +162,6 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
     name = str(path)
     p = Path(path)
     ext = p.suffix.lower()
-    if ext not in SUPPORTED:
-        shown = f"'{p.suffix}'" if p.suffix else "no extension"
-        raise MeshLoadError(
-            f"{name}: unsupported mesh file type ({shown}); supported: {', '.join(SUPPORTED)}")
     up_key = str(up).lower()
     if up_key not in ("auto", "y", "z"):
         raise MeshLoadError(f"{name}: unknown up axis {up!r} (use auto, y or z)")
@@ -141,10 +176,24 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
         crease = DEFAULT_CREASE
 
     size, head = _open_checks(p, name)
+    actual = sniff_format(head, size)
+    if actual is not None and actual != ext and not (actual == ".stl" and ext == ".stl"):
+        if ext in SUPPORTED:
+            warn(f"{name} looks like {_format_name(actual)}, not {_format_name(ext)}; reading it as "
+                 f"{_format_name(actual)}")
+        else:
+            warn(f"{name} has no mesh file extension but looks like {_format_name(actual)}; reading it as "
+                 f"{_format_name(actual)}")
+        ext = actual
+    if ext not in SUPPORTED:
+        shown = f"'{p.suffix}'" if p.suffix else "no extension"
+        raise MeshLoadError(
+            f"{name}: unsupported mesh file type ({shown}, and its contents are no format surfcli knows); "
+            f"supported: {', '.join(SUPPORTED)}")
     _precheck(p, name, ext, size, head)
     marks = surfcli_marks(head, ext)
     if up_key == "auto":
-        up_key = marks.get("up") or default_up(p)
+        up_key = marks.get("up") or default_up(f"x{ext}")
 
     extras: dict = {}
     try:

@@ -16,9 +16,11 @@ text (``"steelblue"``, ``"#4682b4"``) or RGB triples in [0, 1]; lights as
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -29,35 +31,175 @@ from .render import Frame, RenderSettings, format_bytes, render
 MAX_GRID_POINTS = 50_000_000     # samples of one tessellation, before any budget check
 
 
+#: Options a camera decides: refused together with ``camera`` (``size`` may change, see Camera.resized).
+CAMERA_OPTIONS = ("azimuth", "elevation", "fov", "ortho", "zoom")
+
+
 def settings_from(**options) -> RenderSettings:
-    """RenderSettings from keyword options, parsing colour and light text."""
-    from .colors import parse_color
-    from .shading import Light, parse_light
+    """RenderSettings from keyword options, each checked and coerced the way the command line does.
+
+    Every option takes its Python value or the text the CLI takes for it:
+    ``size=(640, 480)`` or ``"640x480"``, ``azimuth=30`` or ``"30"``,
+    ``color=(0.2, 0.4, 0.8)`` or ``"steelblue"``, ``lights=["ambient 0.3"]``,
+    ``max_memory="512M"``...; ``None`` means the default.  A bad value is a
+    ValueError naming the option; an unknown option is a TypeError, as for
+    any Python call.  With ``camera``, the view options (azimuth, elevation,
+    fov, ortho, zoom) are refused, and ``size`` must keep the camera's aspect
+    ratio (the same view, drawn larger or smaller).
+    """
     known = RenderSettings.__dataclass_fields__
     unknown = sorted(set(options) - set(known))
     if unknown:
         raise TypeError(f"unknown render option{'s' if len(unknown) > 1 else ''}: {', '.join(unknown)}")
-    for key in ("color", "back_color", "background", "line_color", "fill"):
-        value = options.get(key)
-        if isinstance(value, str):
-            options[key] = tuple(parse_color(value))
-        elif value is not None:
-            options[key] = tuple(float(c) for c in value)
-    lights = options.get("lights")
-    if lights is not None:
-        options["lights"] = tuple(parse_light(x) if isinstance(x, str) else x for x in lights)
-        if not all(isinstance(x, Light) for x in options["lights"]):
-            raise TypeError("lights must be Light objects or light text")
-    if isinstance(options.get("size"), str):
-        options["size"] = parse_size(options["size"])
-    if isinstance(options.get("lines"), str):
-        options["lines"] = parse_size(options["lines"])
-    camera = options.get("camera")
+    values = {}
+    for name, value in options.items():
+        if value is None:
+            continue
+        values[name] = _coercers()[name](name, value)
+    camera = values.get("camera")
     if camera is not None:
-        if not isinstance(camera, Camera):
-            raise TypeError("camera must be a Camera")
-        options["camera"] = Camera.from_dict(camera.to_dict())     # the file checks: sizes, matrices
-    return RenderSettings(**options)
+        clash = [name for name in CAMERA_OPTIONS if name in values]
+        if clash:
+            raise ValueError(f"camera sets the view; it cannot be combined with {', '.join(clash)}")
+        if "size" in values:
+            values["camera"] = camera.resized(*values.pop("size"))
+    return RenderSettings(**values)
+
+
+def _as_text_number(name, value, parse):
+    if isinstance(value, str):
+        try:
+            return parse(value.strip())
+        except (ValueError, OverflowError):
+            raise ValueError(f"{name}: {value!r} is not a number") from None
+    return value
+
+
+def _number(low=None, high=None):
+    """A finite float, optionally inside the open interval (low, high)."""
+    def coerce(name, value):
+        value = _as_text_number(name, value, float)
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        x = float(value)
+        if not math.isfinite(x):
+            raise ValueError(f"{name} must be a finite number, got {value!r}")
+        if (low is not None and not x > low) or (high is not None and not x < high):
+            bound = f"between {low:g} and {high:g}" if high is not None else f"above {low:g}"
+            raise ValueError(f"{name} must be {bound}, got {value!r}")
+        return x
+    return coerce
+
+
+def _whole_number(low, high=None):
+    def coerce(name, value):
+        n = _whole(_as_text_number(name, value, float), name)
+        if n < low or (high is not None and n > high):
+            allowed = f"from {low} to {high}" if high is not None else f"of at least {low}"
+            raise ValueError(f"{name} must be a whole number {allowed}, got {value!r}")
+        return n
+    return coerce
+
+
+def _pair(low, form):
+    """Two whole numbers (a, b) or the text 'AxB'."""
+    def coerce(name, value):
+        if isinstance(value, str):
+            try:
+                return parse_size(value)
+            except ValueError:
+                raise ValueError(f"{name} must be {form}, got {value!r}") from None
+        try:
+            a, b = value
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be {form}, got {value!r}") from None
+        a, b = _whole(a, name), _whole(b, name)
+        if a < low or b < low:
+            raise ValueError(f"{name} must be at least {low} each way, got {a}x{b}")
+        return a, b
+    return coerce
+
+
+def _choice(*choices):
+    def coerce(name, value):
+        if not isinstance(value, str) or value not in choices:
+            raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+        return value
+    return coerce
+
+
+def _flag(name, value):
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def _color(name, value):
+    from .colors import coerce_rgba
+    rgba = coerce_rgba(value, name)
+    if rgba[3] < 1.0:
+        from .notices import warn
+        warn(f"{name} (--{name.replace('_', '-')}): the colour's alpha ({rgba[3]:.3g}) is kept but not drawn "
+             "yet; surfaces, lines and the background are opaque")
+    return rgba
+
+
+def _lights(name, value):
+    from .shading import Light, parse_light
+    items = [value] if isinstance(value, (str, Light)) else value
+    try:
+        items = list(items)
+    except TypeError:
+        raise ValueError(f"{name} must be Light objects or light text such as 'ambient 0.3', got {value!r}") from None
+    out = []
+    for item in items:
+        if isinstance(item, str):
+            out.append(parse_light(item))
+        elif isinstance(item, Light):
+            out.append(item)
+        else:
+            raise ValueError(f"{name} must be Light objects or light text such as 'ambient 0.3', got {item!r}")
+    return tuple(out)
+
+
+def _camera(name, value):
+    if isinstance(value, (str, Path)):
+        return read_camera(value)
+    if not isinstance(value, Camera):
+        raise ValueError(f"{name} must be a Camera or the path of a camera JSON file, got {type(value).__name__}")
+    return Camera.from_dict(value.to_dict())     # the file's checks: sizes, matrices
+
+
+def _bytes(name, value):
+    from .render import parse_bytes
+    if isinstance(value, str):
+        try:
+            return parse_bytes(value)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+    n = _whole(value, name)
+    if n <= 0:
+        raise ValueError(f"{name} must be a positive number of bytes, got {value!r}")
+    return n
+
+
+@functools.cache
+def _coercers() -> MappingProxyType:
+    """Option name -> coerce(name, value): one checker per RenderSettings field."""
+    from .hidden import HIDDEN
+    from .render import SHADES, STYLES
+    from .workers import MAX_THREADS
+    return MappingProxyType({
+        "size": _pair(1, "(width, height) or 'WxH' such as '800x600'"),
+        "shade": _choice(*SHADES), "aa": _whole_number(1),
+        "azimuth": _number(), "elevation": _number(), "fov": _number(0, 180), "ortho": _flag,
+        "zoom": _number(0), "camera": _camera, "lights": _lights, "ambient": _number(),
+        "color": _color, "back_color": _color, "background": _color, "cull": _choice("none", "back", "front"),
+        "hidden": _choice(*HIDDEN), "style": _choice(*STYLES),
+        "lines": _pair(0, "(M, N) or 'MxN' such as '10x10'"), "line_color": _color,
+        "line_width": _number(0), "hide_lines": _flag, "fill": _color, "depth_cue": _number(),
+        "threads": _whole_number(1, MAX_THREADS), "max_memory": _bytes,
+    })
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -77,6 +219,11 @@ def _whole(value, what: str) -> int:
 
 
 def _check_grid(grid) -> tuple[int, int]:
+    if isinstance(grid, str):
+        try:
+            grid = parse_size(grid)
+        except ValueError:
+            raise ValueError(f"a grid is two sample counts (nx, ny) or 'NxM' such as '150x150', got {grid!r}") from None
     try:
         nx, ny = grid
     except (TypeError, ValueError):
@@ -90,6 +237,12 @@ def _check_grid(grid) -> tuple[int, int]:
 
 
 def _check_range(name, rng) -> tuple[float, float]:
+    if isinstance(rng, str):                   # the CLI's form, "0:2*pi"
+        from .sources.expression import ExpressionError, parse_range
+        try:
+            rng = parse_range(rng)
+        except ExpressionError as exc:
+            raise ValueError(f"the {name} range: {exc}") from None
     try:
         a, b = (float(rng[0]), float(rng[1]))
         if len(rng) != 2:
@@ -200,8 +353,12 @@ def _timed_render(mesh: Mesh, settings: RenderSettings, stage: str, seconds: flo
 
 
 def _compiled(expr, variables):
-    from .sources.expression import Expression, compile_expression
-    return expr if isinstance(expr, Expression) else compile_expression(expr, variables)
+    """Expression text (compiled), or a vectorised Python function of the variables."""
+    from .sources.function import as_function
+    try:
+        return as_function(expr, variables)
+    except TypeError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def check_plot(expr, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), settings: RenderSettings | None = None):

@@ -88,6 +88,27 @@ class Camera:
             out[jj, ii] = np.clip(-ez / ew, -limit, limit).astype(np.float32)
         return out
 
+    def resized(self, width: int, height: int) -> "Camera":
+        """The same view and projection drawn into a width x height image of the same aspect ratio.
+
+        The projection maps to normalised device coordinates whatever the
+        image size, so only the pixel count changes (preview small, render
+        the same view large).  Another aspect ratio would stretch the picture:
+        ValueError saying why, with a size that keeps the ratio.
+        """
+        width, height = int(width), int(height)
+        if width < 1 or height < 1:
+            raise ValueError(f"image size must be at least 1x1, got {width}x{height}")
+        if width * self.height != height * self.width:
+            g = math.gcd(self.width, self.height)
+            bw, bh = self.width // g, self.height // g
+            k = max(1, round(width / bw))
+            raise ValueError(
+                f"{width}x{height} has another aspect ratio than the camera's {self.width}x{self.height} "
+                f"({bw}:{bh}); a camera keeps its view and projection, so only its size can change, "
+                f"keeping the ratio (for example {k * bw}x{k * bh})")
+        return Camera(width, height, self.view.copy(), self.projection.copy())
+
     def to_dict(self) -> dict:
         return {"width": int(self.width), "height": int(self.height),
                 "view": self.view.tolist(), "projection": self.projection.tolist()}

@@ -148,11 +148,11 @@ class ColorType(click.ParamType):
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):
             return value
-        from .colors import parse_color
+        from .colors import coerce_rgba
         try:
-            return tuple(float(c) for c in parse_color(value))
+            return coerce_rgba(value)
         except ValueError as exc:
-            self.fail(str(exc), param, ctx)
+            self.fail(str(exc).removeprefix("colour: "), param, ctx)
 
 
 class LightType(click.ParamType):
@@ -233,17 +233,49 @@ class ExprCommand(click.Command):
 # ---------------------------------------------------------------------------
 # shared options
 
-CAMERA_OPTIONS = ("size", "azimuth", "elevation", "fov", "ortho", "zoom")
+CAMERA_OPTIONS = ("azimuth", "elevation", "fov", "ortho", "zoom")     # what --camera decides (api.CAMERA_OPTIONS)
 
 
-def render_options(default_output: str):
-    """The options every command shares; default_output describes -o's default."""
+#: What the shared options mean for each command's source (its --help speaks of that source only).
+_HELP = {
+    "plot": {
+        "color": "Colour of the graph's outer side, the one facing +z",
+        "color_default": "#5c9cd6",
+        "back_color": "Colour of the underside (the inner side, facing -z).",
+        "style": "Filled and shaded; the triangles' edges; the parameter lines x = x_k and y = y_j; or the "
+                 "surface with the lines on it.",
+        "lines": "Parameter lines: M lines x = x_k by N lines y = y_j, evenly spaced, independent of --grid.",
+    },
+    "param": {
+        "color": "Colour of the outer side, the side of x_u × x_v",
+        "color_default": "#5c9cd6",
+        "back_color": "Colour of the inner side (opposite x_u × x_v).",
+        "style": "Filled and shaded; the triangles' edges; the parameter lines u = u_k and v = v_j; or the "
+                 "surface with the lines on it.",
+        "lines": "Parameter lines: M lines u = u_k by N lines v = v_j, evenly spaced, independent of --grid.",
+    },
+    "render": {
+        "color": "Colour of the outer side (the file's counter-clockwise side), replacing the file's colours",
+        "color_default": "the file's vertex colours, else #5c9cd6",
+        "back_color": "Colour of the inner side (the file's clockwise side).",
+        "style": "Filled and shaded; the triangles' edges; lines (a mesh file has no parameters: its "
+                 "edges, as wireframe); or the surface with its edges on it.",
+        "lines": "Not used by mesh files, which have no parameter lines (lines and wireframe draw the "
+                 "edges).",
+    },
+}
+
+
+def render_options(kind: str, default_output: str):
+    """The options every command shares, with help for command kind ("plot", "param", "render");
+    default_output describes -o's default."""
     def decorate(fn):
-        return _render_options(fn, default_output)
+        return _render_options(fn, kind, default_output)
     return decorate
 
 
-def _render_options(fn, default_output):
+def _render_options(fn, kind, default_output):
+    text = _HELP[kind]
     opts = [
         click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
                      help=f"Image file to write (.png .jpg .bmp .tif .webp).  [default: {default_output}]"),
@@ -263,18 +295,24 @@ def _render_options(fn, default_output):
         click.option("--zoom", type=FloatType(0), default=1.0, show_default=True,
                      help="Enlarge (>1) or shrink (0 < zoom < 1) the framed picture."),
         click.option("--camera", "camera_in", type=click.Path(exists=True, dir_okay=False), default=None,
-                     help="Read the camera (and image size) from a JSON file."),
+                     help="Read the camera (and image size) from a JSON file; --size may draw the same "
+                          "view larger or smaller, keeping its aspect ratio."),
         click.option("--camera-out", type=click.Path(dir_okay=False), default=None,
                      help="Write the camera used to a JSON file."),
         click.option("--light", "lights", type=LightType(), multiple=True,
                      help="A light (repeatable): 'ambient 0.2', 'directional dir=-1,1,2 intensity=0.7', "
                           "'point pos=3,3,5 space=world', 'parallel-point dir=0,0,1 at=0,0,4'.  "
-                          "Directions point toward the light; space=camera (default) or world."),
+                          "Directions point toward the light; space=camera (default) or world.  The lights "
+                          "given replace the default three, but an ambient light of --ambient is kept unless "
+                          "one of them is ambient."),
+        click.option("--ambient", type=FloatType(), default=None, metavar="I",
+                     help="Ambient intensity, lighting every side alike (0: none).  [default: 0.25, with the "
+                          "default lights or with --light lights that include no ambient one]"),
         click.option("--color", type=ColorType(), default=None,
-                     help="Outer side's colour: a name, #rrggbb or R,G,B in 0..1.  [default: the "
-                          "file's vertex colours, else #5c9cd6]"),
+                     help=f"{text['color']}: a CSS name (steelblue), #rrggbb, #rrggbbaa or R,G,B in 0..1.  "
+                          f"[default: {text['color_default']}]"),
         click.option("--back-color", type=ColorType(), default=None,
-                     help="Inner side's colour.  [default: the same as --color]"),
+                     help=f"{text['back_color']}  [default: the same as --color]"),
         click.option("--background", type=ColorType(), default="white", show_default=True,
                      help="Background colour."),
         click.option("--cull", type=click.Choice(["none", "back", "front"]), default="none",
@@ -285,11 +323,8 @@ def _render_options(fn, default_output):
                           "buffer); or none (input order, no hiding)."),
         click.option("--style", type=click.Choice(["surface", "wireframe", "lines", "surface+lines",
                                                    "surface+wireframe"]), default="surface", show_default=True,
-                     help="Filled and shaded; the triangles' edges; the parameter lines; or the surface with "
-                          "the lines on it."),
-        click.option("--lines", type=LinesType(), default="10x10", show_default=True,
-                     help="Parameter lines: M along x (u) by N along y (v), independent of --grid.  A mesh "
-                          "file's lines are its edges."),
+                     help=text["style"]),
+        click.option("--lines", type=LinesType(), default="10x10", show_default=True, help=text["lines"]),
         click.option("--line-color", type=ColorType(), default="black", show_default=True, help="Line colour."),
         click.option("--line-width", type=FloatType(0), default=1.0, show_default=True,
                      help="Line width in pixels."),
@@ -303,7 +338,8 @@ def _render_options(fn, default_output):
         click.option("--depth-out", type=click.Path(dir_okay=False), default=None,
                      help="Write eye-space depth (float32 .npy, +inf where empty)."),
         click.option("--mesh-out", type=click.Path(dir_okay=False), default=None,
-                     help="Write the rasterized triangles (.ply .obj .stl .tri), with Gouraud colours."),
+                     help="Write the rasterized triangles in world space (.ply .obj .stl .tri), with the "
+                          "lit Gouraud colours; reading the file back draws the same picture."),
         click.option("--timings", is_flag=True, help="Print 'stage: seconds' lines on stderr."),
         click.option("--stats", is_flag=True,
                      help="Print 'name: count' lines on stderr: triangles, culled, clipped, exact_clipped "
@@ -375,12 +411,12 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     from .render import BudgetError
 
     _environment(opts)
+    given = {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
     if opts["camera_in"]:
-        clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS
-                 if ctx.get_parameter_source(n) == ParameterSource.COMMANDLINE]
+        clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS if n in given]
         if clash:
-            raise click.UsageError(f"--camera sets the view and image size; it cannot be combined with "
-                                   f"{', '.join(clash)}")
+            raise click.UsageError(f"--camera sets the view; it cannot be combined with {', '.join(clash)} "
+                                   "(--size may change the image size, keeping the camera's aspect ratio)")
     outputs = {
         "image": (default_output if opts["output"] is None else opts["output"], "image", "--output"),
         "depth": (opts["depth_out"], "depth", "--depth-out"),
@@ -409,7 +445,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     t0 = time.perf_counter()
     settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
                     elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
-                    lights=opts["lights"] or None, color=opts["color"], back_color=opts["back_color"],
+                    lights=opts["lights"] or None, ambient=opts["ambient"], color=opts["color"], back_color=opts["back_color"],
                     background=opts["background"], cull=opts["cull"], hidden=opts["hidden"],
                     style=opts["style"], lines=opts["lines"], line_color=opts["line_color"], line_width=opts["line_width"],
                     hide_lines=opts["hide_lines"], fill=opts["fill"], depth_cue=opts["depth_cue"],
@@ -418,7 +454,9 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     if opts["camera_in"]:
         from .render import memory_budget, RenderSettings
         budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
-        settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=budget // 16)
+        settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=None if "size" in given else budget // 16)
+        for name in CAMERA_OPTIONS + (() if "size" in given else ("size",)):
+            settings.pop(name)
     try:
         rs = api.settings_from(**settings)
         if check is not None:
@@ -456,6 +494,11 @@ def _size_options(ctx) -> str:
     return " ".join(parts)
 
 
+def _surfcli_warning():
+    from .notices import SurfcliWarning
+    return SurfcliWarning
+
+
 def _one_line_usage(exc: click.UsageError) -> click.UsageError:
     """The same usage error, shown as one 'Error: ...' line (no usage banner)."""
     new = click.UsageError(exc.format_message(), ctx=None)
@@ -485,10 +528,15 @@ class Group(click.Group):
         args = [*getattr(ctx, "_protected_args", []), *ctx.args]
         debug = "--debug" in args
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(record=not debug) as caught:
                 if not debug:
                     warnings.simplefilter("ignore")
-                return super().invoke(ctx)
+                    warnings.simplefilter("always", _surfcli_warning())
+                try:
+                    return super().invoke(ctx)
+                finally:
+                    for message in dict.fromkeys(str(w.message) for w in caught or ()):
+                        click.echo(f"warning: {message}", err=True)
         except click.UsageError as exc:
             raise _one_line_usage(exc) from None
         except (click.ClickException, click.exceptions.Exit, click.Abort):
@@ -552,7 +600,7 @@ ceil min max hypot sign."""
 @click.option("--y", "y_range", type=RangeType(), default="-5:5", show_default=True, help="y range.")
 @click.option("--grid", type=GridType(), default="150x150", show_default=True,
               help="Samples along x and y.")
-@render_options("plot.png")
+@render_options("plot", "plot.png")
 @click.pass_context
 def plot(ctx, expr, x_range, y_range, grid, **opts):
     """Render the graph of z = EXPR(x, y)."""
@@ -584,7 +632,7 @@ The outer side is the side of x_u x x_v; --back-color colours the other side."""
 @click.option("--v", "v_range", type=RangeType(), default="0:1", show_default=True, help="v range.")
 @click.option("--grid", type=GridType(), default="150x150", show_default=True,
               help="Samples along u and v.")
-@render_options("param.png")
+@render_options("param", "param.png")
 @click.pass_context
 def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
     """Render the parametric surface (u, v) -> (XEXPR, YEXPR, ZEXPR)."""
@@ -630,7 +678,7 @@ Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri
                    "differ by at most this angle (corners at one position are welded), keep sharper "
                    "edges sharp.  0: faceted; 180: smooth everywhere.  Given, it replaces the file's own "
                    f"vertex normals.  [default: the file's normals; for a file without them, {CREASE:g}]")
-@render_options("the mesh file's name with .png, in the current folder")
+@render_options("render", "the mesh file's name with .png, in the current folder")
 @click.pass_context
 def render(ctx, file, up, crease, **opts):
     """Render a mesh FILE."""

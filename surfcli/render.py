@@ -60,6 +60,7 @@ class RenderSettings:
     zoom: float = 1.0
     camera: Camera | None = None
     lights: tuple | None = None                       # None: shading.default_lights()
+    ambient: float | None = None                      # None: 0.25 (see shading.light_rig)
     color: tuple | None = None                        # None: the mesh's vertex colours, else DEFAULT_COLOR
     back_color: tuple | None = None                   # None: the same as color
     background: tuple = DEFAULT_BACKGROUND
@@ -183,6 +184,11 @@ def bounding_sphere(points: np.ndarray, used: np.ndarray | None = None) -> tuple
     return 0.5 * lo + 0.5 * hi, (r if r > 0 else 1.0)
 
 
+def rgb(color, dtype=np.float64) -> np.ndarray:
+    """(3,) the RGB of a settings colour (3 numbers, or 4 with alpha: alpha is not drawn yet)."""
+    return np.asarray(color, dtype=dtype)[:3].copy()
+
+
 def _base_colors(mesh: Mesh, settings: RenderSettings):
     """True colours (front, back): each (3,) or (n, 3) float64.
 
@@ -191,13 +197,13 @@ def _base_colors(mesh: Mesh, settings: RenderSettings):
     file's colours, else the outer side's colour.
     """
     if settings.color is not None:
-        front = np.asarray(settings.color, dtype=np.float64)
+        front = rgb(settings.color)
     elif mesh.colors is not None:
         front = mesh.colors[:, :3].astype(np.float64) / 255.0
     else:
         front = np.asarray(DEFAULT_COLOR, dtype=np.float64)
     if settings.back_color is not None:
-        back = np.asarray(settings.back_color, dtype=np.float64)
+        back = rgb(settings.back_color)
     elif settings.color is None and mesh.back_colors is not None:
         back = mesh.back_colors[:, :3].astype(np.float64) / 255.0
     else:
@@ -239,9 +245,9 @@ def _prelit(mesh: Mesh, settings: RenderSettings, front, back, per_face: bool):
 
 
 def _lights(settings: RenderSettings, camera: Camera, sphere):
-    from .shading import default_lights, resolve_lights
+    from .shading import light_rig, resolve_lights
     center, radius = sphere
-    return resolve_lights(settings.lights or default_lights(), camera.view, center, radius)
+    return resolve_lights(light_rig(settings.lights, settings.ambient), camera.view, center, radius)
 
 
 def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
@@ -304,6 +310,8 @@ def validate_settings(settings: RenderSettings) -> None:
     for name in ("azimuth", "elevation"):
         if not math.isfinite(getattr(settings, name)):
             raise ValueError(f"{name} must be finite")
+    from .shading import light_rig
+    light_rig(settings.lights, settings.ambient)           # ambient given twice, or not a level
 
 
 def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
@@ -342,8 +350,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         front, back = _base_colors(mesh, settings)
         surface = settings.style.startswith("surface")
         if not surface:                    # only the hiding fill (or nothing) under the lines
-            front = back = np.asarray(settings.background if settings.fill is None else settings.fill,
-                                      dtype=np.float64)
+            front = back = rgb(settings.background if settings.fill is None else settings.fill)
             mode = MODE_CONSTANT
         elif settings.shade == "gouraud":
             var_f, var_b = shade_vertices(mesh, camera, settings, sphere, workers)
@@ -381,13 +388,14 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             timings["raster"] = time.perf_counter() - t
             stats = dict(rstats)
             stats["vertices"] = mesh.n_vertices
+            _warn_if_empty(stats, settings)
             return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
                          back_vertex_colors=back_vertex_colors, timings=timings, stats=stats,
                          _depth_ndc=depth_ndc)
         color, centre_depth, rstats = raster.rasterize_resolved(
             mesh.vertices, draw_faces, width, height, aa, mvp, var_f, None if var_b is var_f else var_b,
             cull=settings.cull, depth_test=depth_test, mode=mode, face_front=face_f, face_back=face_b, const_front=cf,
-            const_back=cb, background=settings.background, workers=workers)
+            const_back=cb, background=rgb(settings.background), workers=workers)
         timings["raster"] = time.perf_counter() - t
 
     def depth_ndc():
@@ -399,8 +407,26 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
 
     stats = dict(rstats)
     stats["vertices"] = mesh.n_vertices
+    _warn_if_empty(stats, settings)
     return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
                  back_vertex_colors=back_vertex_colors, timings=timings, stats=stats, _depth_ndc=depth_ndc)
+
+
+def _warn_if_empty(stats: dict, settings: RenderSettings) -> None:
+    """A SurfcliWarning when the picture is only the background, saying why it probably is."""
+    if stats.get("fragments", 0) or stats.get("line_samples", 0):
+        return
+    from .notices import warn
+    n = stats.get("triangles", 0)
+    drawn = stats.get("drawn", 0)
+    if n and stats.get("culled", 0) >= n:
+        why = f"--cull {settings.cull} removed {'the triangle' if n == 1 else f'all {n} triangles'} (facing the other way)"
+    elif drawn == 0:
+        why = (f"{'the triangle covers no pixel' if n == 1 else f'none of the {n} triangles covers a pixel'}: "
+               "the surface is seen edge-on (a flat surface at --elevation 0) or lies outside the camera's view")
+    else:
+        why = f"{'the triangle' if drawn == 1 else f'the {drawn} triangles'} in view cover no sample (too thin)"
+    warn(f"nothing is visible: {why}; the image shows only the background")
 
 
 def wireframe_edges(faces: np.ndarray) -> np.ndarray:
@@ -491,11 +517,11 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
     target, lbuf, drawn = draw(aa, True, workers)
     color = np.empty((height, width, 3), dtype=np.uint8)
     from .kernels import registry
-    bg = np.asarray(settings.background, dtype=np.float32)
+    bg = rgb(settings.background, np.float32)
     registry.get()._resolve_lines(target.prim, target.planes, np.ascontiguousarray(face_f, dtype=np.float32),
                                   np.ascontiguousarray(face_b, dtype=np.float32), cf.reshape(1, 3),
                                   cb.reshape(1, 3), int(mode), bg, int(aa), lbuf,
-                                  np.asarray(settings.line_color, dtype=np.float32), color)
+                                  rgb(settings.line_color, np.float32), color)
     centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
 
     def depth_ndc():

@@ -328,6 +328,38 @@ DEFAULT_LIGHTS: tuple[Light, ...] = (
 )
 
 
+DEFAULT_AMBIENT = 0.25
+
+
+def light_rig(lights=None, ambient: float | None = None) -> tuple[Light, ...]:
+    """The lights a render uses: the user's (or the default rig) and an ambient term.
+
+    * no lights: the default rig (:func:`default_lights`), its ambient light
+      set to ``ambient`` when that is given (0 removes it);
+    * lights with no ambient light among them: those lights plus an ambient
+      light of ``ambient``, by default :data:`DEFAULT_AMBIENT` -- so that one
+      lamp does not leave the sides it does not reach pitch black;
+    * lights with an ambient light among them: exactly those lights; giving
+      ``ambient`` as well is refused (ValueError), since both set the same
+      light.
+    """
+    if ambient is not None and not (math.isfinite(ambient) and ambient >= 0):
+        raise ValueError(f"the ambient intensity (--ambient) must be a finite number >= 0, got {ambient!r}")
+    if not lights:
+        rig = default_lights()
+        if ambient is None:
+            return rig
+        rest = tuple(x for x in rig if x.kind != "ambient")
+        return ((Light("ambient", float(ambient)),) if ambient > 0 else ()) + rest
+    lights = tuple(lights)
+    if any(x.kind == "ambient" for x in lights):
+        if ambient is not None:
+            raise ValueError("--ambient and an ambient --light both set the ambient light; give one of them")
+        return lights
+    level = DEFAULT_AMBIENT if ambient is None else float(ambient)
+    return ((Light("ambient", level),) if level > 0 else ()) + lights
+
+
 def default_lights() -> tuple[Light, ...]:
     """The default rig, :data:`DEFAULT_LIGHTS` (immutable, safe to share).
 

@@ -238,13 +238,34 @@ def test_camera_with_param_and_render(runner, tmp_path):
         np.testing.assert_array_equal(img(tmp_path / "a.png"), img(tmp_path / "b.png"))
 
 
-@pytest.mark.parametrize("clash", [["--size", "40x30"], ["--azimuth", "10"], ["--elevation", "10"],
+@pytest.mark.parametrize("clash", [["--azimuth", "10"], ["--elevation", "10"],
                                    ["--fov", "20"], ["--ortho"], ["--zoom", "2"]])
 def test_camera_conflicts_with_view_options(runner, tmp_path, clash):
     cam = top_camera_file(tmp_path)
     res = run(runner, "plot", EXPR, *GRID, "--camera", cam, *clash, "-o", tmp_path / "x.png", ok=False)
     assert res.exit_code == 2
     assert clash[0] in res.output
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_camera_with_size_draws_the_same_view_larger(runner, tmp_path):
+    """Preview small, render the same view large: --size with --camera scales the image and keeps
+    the view and projection; another aspect ratio is refused, saying why."""
+    cam = tmp_path / "c.json"
+    run(runner, "plot", EXPR, *GRID, "--size", "40x30", "--aa", "1", "--azimuth", "30", "--camera-out", cam,
+        "-o", tmp_path / "small.png")
+    run(runner, "plot", EXPR, *GRID, "--camera", cam, "--size", "160x120", "--aa", "1", "-o", tmp_path / "big.png",
+        "--camera-out", tmp_path / "big.json")
+    big = img(tmp_path / "big.png")
+    assert big.shape == (120, 160, 3)
+    same = surfcli.plot(EXPR, grid=(16, 16), size=(160, 120), aa=1, azimuth=30)
+    np.testing.assert_array_equal(big, same.color)          # the framing did not change with the size
+    written = json.loads((tmp_path / "big.json").read_text())
+    original = json.loads(cam.read_text())
+    assert (written["width"], written["height"]) == (160, 120)
+    assert written["view"] == original["view"] and written["projection"] == original["projection"]
+    res = run(runner, "plot", EXPR, *GRID, "--camera", cam, "--size", "160x100", "-o", tmp_path / "x.png", ok=False)
+    assert res.exit_code == 2 and "aspect ratio" in res.output and "4:3" in res.output and "Traceback" not in res.output
     assert not (tmp_path / "x.png").exists()
 
 
@@ -269,8 +290,10 @@ def test_camera_bad_files(runner, tmp_path):
 def flat_plane(runner, tmp_path, *args) -> np.ndarray:
     cam = top_camera_file(tmp_path)
     out = tmp_path / "plane.png"
+    # (lights given without an ambient one keep an ambient term; --ambient 0 leaves only theirs)
+    ambient = [] if any("ambient" in str(a) or "diffuse" in str(a) for a in args) else ["--ambient", "0"]
     run(runner, "plot", "0", "--x", "-0.8:0.8", "--y", "-0.6:0.6", "--grid", "17x13", "--aa", "1",
-        "--camera", cam, "--color", "white", "-o", out, *args)
+        "--camera", cam, "--color", "white", "-o", out, *ambient, *args)
     return img(out)[15, 20].astype(int)        # the pixel at world (0.025, -0.025)
 
 

@@ -62,7 +62,18 @@ def unit(v):
 I0_, I1_, J0_, J1_ = 3, 59, 3, 43
 
 
+def only_these_lights(options: dict) -> dict:
+    """Lights given with no ambient one keep an ambient term (--ambient); the lighting-model tests
+    here check exactly the lights they give, so they turn that term off."""
+    lights = options.get("lights")
+    if lights is not None and not any(("ambient" in x or "diffuse" in x) if isinstance(x, str)
+                                      else x.kind == "ambient" for x in lights):
+        options.setdefault("ambient", 0)
+    return options
+
+
 def vertex_plane(**options):
+    only_these_lights(options)
     return surfcli.plot("0", x=(float(px_x(I0_)), float(px_x(I1_))),
                         y=(float(px_y(J1_)), float(px_y(J0_))),
                         grid=(I1_ - I0_ + 1, J1_ - J0_ + 1), camera=top_camera(), aa=1, **options)
@@ -84,6 +95,7 @@ def background_mask():
 
 
 def plane(x=(-0.9, 0.9), y=(-0.6, 0.6), grid=(4, 4), expr="0", **options):
+    only_these_lights(options)
     options.setdefault("camera", top_camera())
     options.setdefault("aa", 1)
     return surfcli.plot(expr, x=x, y=y, grid=grid, **options)
@@ -172,7 +184,7 @@ def test_camera_space_directional_with_a_turned_camera():
     # camera x = world +y, camera z = world +x
     cam = Camera(W, H, look_at((10.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
                  orthographic(HW, HH, 0.1, 100.0))
-    kw = dict(u=(-0.9, 0.9), v=(-0.6, 0.6), grid=(3, 3), camera=cam, aa=1, color=(1, 1, 1))
+    kw = dict(u=(-0.9, 0.9), v=(-0.6, 0.6), grid=(3, 3), camera=cam, aa=1, color=(1, 1, 1), ambient=0)
     f = surfcli.param("0", "u", "v", lights=["directional dir=0.6,0,0.8 intensity=1"], **kw)
     assert_color(f.color[CENTER], (0.8, 0.8, 0.8))       # e_world = (0.8, 0.6, 0)
     g = surfcli.param("0", "u", "v", lights=["directional dir=0.6,0,0.8 intensity=1 space=world"], **kw)
@@ -264,6 +276,7 @@ def test_several_lights_add():
 # each light kind on a sphere (seen from above, orthographic)
 
 def sphere(**options):
+    only_these_lights(options)
     options.setdefault("camera", top_camera())
     options.setdefault("aa", 1)
     return surfcli.param("0.7*cos(u)*cos(v)", "0.7*sin(u)*cos(v)", "0.7*sin(v)",
@@ -446,7 +459,7 @@ def test_gouraud_clamps_each_vertex_before_interpolating():
     tilt = math.sqrt(1 - 0.25 ** 2)
     normals = np.array([(0, 0, 1), (tilt, 0, 0.25), (0, tilt, 0.25), (-tilt, 0, 0.25)])
     f = surfcli.render_mesh(Mesh(v, faces, normals=normals), camera=top_camera(), aa=1, shade="gouraud",
-                            color=(1, 1, 1), lights=["directional dir=0,0,1 intensity=2 space=world"])
+                            color=(1, 1, 1), lights=["directional dir=0,0,1 intensity=2 space=world"], ambient=0)
     vc = np.array([1.0, 0.5, 0.5, 0.5])
     np.testing.assert_allclose(f.vertex_colors[:, 0], vc, atol=1e-6)
     for face in faces:
@@ -461,14 +474,14 @@ def test_file_normals_are_used(tmp_path):
     lights = ["directional dir=1,0,1 intensity=1 space=world"]
     e = unit([1, 0, 1])
     f = surfcli.render_mesh(Mesh(v, [(0, 1, 2), (0, 2, 3)], normals=normals), camera=top_camera(),
-                            aa=1, color=(1, 1, 1), lights=lights)
+                            aa=1, color=(1, 1, 1), lights=lights, ambient=0)
     np.testing.assert_allclose(f.vertex_colors[:, 0], np.maximum(normals @ e, 0), atol=1e-6)
     # the same through an OBJ file with vn lines (Z-up, so no axis change)
     path = tmp_path / "quad.obj"
     lines = [f"v {x} {y} {z}" for x, y, z in v] + [f"vn {x} {y} {z}" for x, y, z in normals]
     lines += ["f 1//1 2//2 3//3", "f 1//1 3//3 4//4"]
     path.write_text("\n".join(lines) + "\n")
-    g = surfcli.render_file(path, up="z", camera=top_camera(), aa=1, color=(1, 1, 1), lights=lights)
+    g = surfcli.render_file(path, up="z", camera=top_camera(), aa=1, color=(1, 1, 1), lights=lights, ambient=0)
     for pos, col in zip(g.mesh.vertices, g.vertex_colors):
         k = int(np.argmin(np.linalg.norm(v - pos, axis=1)))
         assert np.linalg.norm(v[k] - pos) < 1e-9
@@ -967,10 +980,26 @@ def test_ortho_projection_is_affine():
     assert not np.array_equal(f.color, g.color)
 
 
-def test_camera_size_wins_over_size():
+def test_camera_with_size_follows_the_cli_rules():
+    """As --camera with --size: the same view at another size of the same aspect ratio; another
+    ratio, or a view option beside a camera, is a ValueError naming it (it was silently ignored)."""
     cam = Camera(40, 30, top_camera().view, orthographic(1.0, 0.75, 0.1, 100.0))
-    f = surfcli.plot("0", x=(-0.5, 0.5), y=(-0.5, 0.5), grid=(3, 3), camera=cam, size=(W, H), aa=1)
-    assert f.color.shape == (30, 40, 3) and f.depth.shape == (30, 40)
+    kw = dict(x=(-0.5, 0.5), y=(-0.5, 0.5), grid=(3, 3), aa=1)
+    small = surfcli.plot("0", camera=cam, **kw)
+    f = surfcli.plot("0", camera=cam, size=(W, H), **kw)
+    assert small.color.shape == (30, 40, 3) and f.color.shape == (H, W, 3) and f.depth.shape == (H, W)
+    assert (f.camera.width, f.camera.height) == (W, H)
+    np.testing.assert_array_equal(f.camera.projection, cam.projection)
+    np.testing.assert_array_equal(f.camera.view, cam.view)
+    same = surfcli.plot("0", camera=Camera(W, H, cam.view, cam.projection), **kw)
+    np.testing.assert_array_equal(f.color, same.color)
+    with pytest.raises(ValueError, match="aspect ratio"):
+        surfcli.plot("0", camera=cam, size=(W, W), **kw)
+    for option in ("azimuth", "elevation", "fov", "zoom"):
+        with pytest.raises(ValueError, match=option):
+            surfcli.plot("0", camera=cam, **{option: 30}, **kw)
+    with pytest.raises(ValueError, match="ortho"):
+        surfcli.render_mesh(small.mesh, camera=cam, ortho=True)
 
 
 def test_render_file_roundtrip_default_camera(tmp_path):

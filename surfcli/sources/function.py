@@ -19,6 +19,66 @@ DEFAULT_RANGE = (-5.0, 5.0)
 DEFAULT_GRID = (150, 150)
 
 
+class PythonFunction:
+    """A Python callable standing in for an expression: f(x, y) for a graph, f(u, v) for a surface.
+
+    It is called with float64 numpy arrays of the whole grid's shape (as
+    matplotlib users call a function on ``np.meshgrid`` arrays), so it must
+    be vectorised (``np.sin``, not ``math.sin``); a scalar result is spread
+    over the grid.  Like an expression, it may return NaN or inf where it is
+    undefined, which leaves holes; numpy's warnings about that are silenced.
+    """
+
+    peak_arrays = 8        # unknown: budgeted like an expression of moderate size
+
+    def __init__(self, fn, variables: tuple[str, ...]):
+        if not callable(fn):
+            raise TypeError(f"expected a callable, got {type(fn).__name__}")
+        self.fn = fn
+        self.variables = tuple(variables)
+        self.names = frozenset(self.variables)
+        name = getattr(fn, "__name__", None) or type(fn).__name__
+        self.text = f"{name}({', '.join(self.variables)})"
+
+    def __repr__(self) -> str:
+        return f"PythonFunction({self.text})"
+
+    def __call__(self, **arrays) -> np.ndarray:
+        args = [np.asarray(arrays[v], dtype=np.float64) for v in self.variables]
+        shape = np.broadcast_shapes(*(a.shape for a in args))
+        args = [np.array(np.broadcast_to(a, shape)) for a in args]       # writable, full-size, like meshgrid's
+        try:
+            with np.errstate(all="ignore"):
+                result = self.fn(*args)
+            values = np.asarray(result)
+            if np.iscomplexobj(values):
+                raise TypeError(f"it returned complex values ({values.dtype})")
+            values = values.astype(np.float64, copy=False)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{self.text} failed on the grid's numpy arrays ({type(exc).__name__}: {exc}); it "
+                             "must take arrays and return numbers of the same shape (use np.sin, not math.sin)"
+                             ) from exc
+        if values.shape != shape:
+            try:
+                values = np.broadcast_to(values, shape)
+            except ValueError:
+                raise ValueError(f"{self.text} returned an array of shape {values.shape} for a grid of shape "
+                                 f"{shape}") from None
+        return np.array(values, dtype=np.float64, order="C")
+
+
+def as_function(expr, variables: tuple[str, ...]):
+    """An Expression (compiled from text) or a PythonFunction (from a callable) of the variables."""
+    if isinstance(expr, (Expression, PythonFunction)):
+        return expr
+    if isinstance(expr, str):
+        return compile_expression(expr, variables)
+    if callable(expr):
+        return PythonFunction(expr, variables)
+    raise TypeError(f"an expression must be text such as 'sin({variables[0]})' or a Python function "
+                    f"f({', '.join(variables)}), got {type(expr).__name__}")
+
+
 def _reversed(rng) -> bool:
     return float(rng[1]) < float(rng[0])
 
@@ -45,7 +105,7 @@ def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT
 
     Vertex (row r, column c) is (x_c, y_r, f(x_c, y_r)).
     """
-    f = expr if isinstance(expr, Expression) else compile_expression(expr, ("x", "y"))
+    f = as_function(expr, ("x", "y"))
     nx, ny = grid
     xs = _axis(x, nx)
     ys = _axis(y, ny)
@@ -71,7 +131,7 @@ def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
     normals agree (:func:`surfcli.mesh.shared_normals`); the two sheets on the
     seam of a non-orientable surface (a Moebius strip) keep their own.
     """
-    fns = [e if isinstance(e, Expression) else compile_expression(e, ("u", "v")) for e in (xe, ye, ze)]
+    fns = [as_function(e, ("u", "v")) for e in (xe, ye, ze)]
     nu, nv = grid
     us = _axis(u, nu)
     vs = _axis(v, nv)
@@ -127,11 +187,11 @@ def _lines(evaluate, a, b, lines, grid):
 
 def graph_lines(expr, x, y, lines, grid):
     """The graph's parameter lines: M curves y -> (x_k, y, f(x_k, y)), N curves x -> (x, y_j, f(x, y_j))."""
-    f = expr if isinstance(expr, Expression) else compile_expression(expr, ("x", "y"))
+    f = as_function(expr, ("x", "y"))
     return _lines(lambda s, t: (s, t, f(x=s, y=t)), x, y, lines, grid)
 
 
 def parametric_lines(xe, ye, ze, u, v, lines, grid):
     """The v-lines at M values u_k and the u-lines at N values v_j of (u, v) -> (xe, ye, ze)."""
-    fns = [e if isinstance(e, Expression) else compile_expression(e, ("u", "v")) for e in (xe, ye, ze)]
+    fns = [as_function(e, ("u", "v")) for e in (xe, ye, ze)]
     return _lines(lambda s, t: tuple(fn(u=s, v=t) for fn in fns), u, v, lines, grid)

@@ -154,13 +154,16 @@ def weld_positions(vertices: np.ndarray) -> np.ndarray:
     are one position; vertices with a NaN or infinite coordinate weld to
     nothing.  The rounding is a power-of-two scaling, exact at every scale.
     """
-    v = np.asarray(vertices, dtype=np.float64)
+    from .kernels import registry
+    kr = registry.get()
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
     n = len(v)
-    keys = np.empty((n, 3), dtype=np.int64)
-    finite = np.isfinite(v).all(axis=1)
-    if finite.any():
-        lo = v[finite].min(axis=0)
-        hi = v[finite].max(axis=0)
+    box = np.empty(7)
+    count = kr._bounds(v, np.ones(n, dtype=np.uint8), box)          # over the finite rows
+    every = count == n
+    finite = None if every else np.isfinite(v).all(axis=1)
+    if count:
+        lo, hi = box[0:3], box[3:6]
         extent = float((0.5 * hi - 0.5 * lo).max()) * 2.0          # no overflow at 1e308
         biggest = float(np.maximum(np.abs(lo), np.abs(hi)).max())
         step = -1074                                                   # exponent of the grid step
@@ -168,20 +171,23 @@ def weld_positions(vertices: np.ndarray) -> np.ndarray:
             step = math.frexp(extent)[1] - WELD_BITS
         if biggest > 0:
             step = max(step, math.frexp(biggest)[1] - 50)              # a few ulps of the biggest coordinate
-        centre = 0.5 * lo + 0.5 * hi
-        q = np.ldexp(v - centre, -step)                                # exact: a power of two
+        q = v - (0.5 * lo + 0.5 * hi)
+        np.ldexp(q, -step, out=q)                                      # exact: a power of two
         np.rint(q, out=q)
-        keys[finite] = q[finite].astype(np.int64)
-    bad = np.flatnonzero(~finite)
-    if len(bad):                                                       # unique keys: never welded
+        if not every:
+            q[~finite] = 0.0
+        keys = q.astype(np.int64)
+        del q
+    else:
+        keys = np.zeros((n, 3), dtype=np.int64)
+    if not every:                                                      # unique keys: never welded
+        bad = np.flatnonzero(~finite)
         keys[bad, 0] = np.iinfo(np.int64).min
         keys[bad, 1] = bad
         keys[bad, 2] = 0
-    from .kernels import registry
     position = np.empty(n, dtype=np.int64)
     salt = int.from_bytes(os.urandom(8), "little", signed=True)
-    registry.get()._weld_positions(keys, salt, np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64),
-                                   position)
+    kr._weld_positions(keys, salt, np.empty(1 << max(1, (2 * n - 1).bit_length()), dtype=np.int64), position)
     return position
 
 

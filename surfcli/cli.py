@@ -464,7 +464,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         else:
             api.preflight(rs)
     except BudgetError as exc:
-        if opts["camera_in"]:       # the size comes from the camera file: not a usage error
+        if opts["camera_in"] and "size" not in given:     # the size comes from the camera file: not a usage error
             raise SurfcliError(f"{opts['camera_in']}: {exc}") from None
         raise click.UsageError(f"{_size_options(ctx)}: {exc}") from None
     except _known_errors():

@@ -267,6 +267,10 @@ def test_camera_with_size_draws_the_same_view_larger(runner, tmp_path):
     res = run(runner, "plot", EXPR, *GRID, "--camera", cam, "--size", "160x100", "-o", tmp_path / "x.png", ok=False)
     assert res.exit_code == 2 and "aspect ratio" in res.output and "4:3" in res.output and "Traceback" not in res.output
     assert not (tmp_path / "x.png").exists()
+    # a --size over the limits is the option's fault (a usage error), not the camera file's
+    res = run(runner, "plot", EXPR, *GRID, "--camera", cam, "--size", "262144x196608", "-o", tmp_path / "x.png",
+              ok=False)
+    assert res.exit_code == 2 and "--size" in res.output and not (tmp_path / "x.png").exists()
 
 
 def test_camera_bad_files(runner, tmp_path):

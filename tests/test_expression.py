@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import builtins
 import functools
+import math
 import pickle
 import time
+import tracemalloc
 import warnings
 
 import numpy as np
@@ -17,7 +19,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from surfcli.sources import special
 from surfcli.sources.expression import (
+    FUNCTION_NAMES,
     MAX_DEPTH,
     MAX_LENGTH,
     Expression,
@@ -212,6 +216,479 @@ def test_undefined_points_are_silent_nan_and_inf():
 
 
 # --------------------------------------------------------------------------
+# New functions
+# --------------------------------------------------------------------------
+
+NEW_UNARY = [
+    ("cbrt", np.cbrt), ("asinh", np.arcsinh), ("acosh", np.arccosh),
+    ("atanh", np.arctanh), ("sgn", np.sign), ("int", np.trunc),
+]
+
+
+@pytest.mark.parametrize("name,ufunc", NEW_UNARY)
+def test_new_unary_functions_match_numpy(name, ufunc):
+    x, y = _arrays()
+    x = np.concatenate([x.ravel(), [1.5, -1.5, 2.5, -0.5, 0.999, -0.999,
+                                    np.nan, np.inf, -np.inf, -0.0]])
+    with np.errstate(all="ignore"):
+        expected = ufunc(x)
+    _assert_same(compile_expression(f"{name}(x)", ("x",))(x=x), expected)
+
+
+def test_int_truncates_toward_zero_like_gnuplot():
+    x = np.array([-2.7, -2.0, -0.5, 0.5, 2.0, 2.7])
+    _assert_same(_evaluate("int(x)", x=x), [-2.0, -2.0, -0.0, 0.0, 2.0, 2.0])
+
+
+def test_pow_and_mod_are_the_operators():
+    x, y = _arrays()
+    with np.errstate(all="ignore"):
+        _assert_same(_evaluate("pow(x, y)", x=x, y=y), np.power(x, y))
+        _assert_same(_evaluate("pow(x, y)", x=x, y=y), _evaluate("x^y", x=x, y=y))
+        _assert_same(_evaluate("mod(x, y)", x=x, y=y), np.mod(x, y))
+        _assert_same(_evaluate("mod(x, y)", x=x, y=y), _evaluate("x % y", x=x, y=y))
+    assert constant("mod(-7, 3)") == 2.0          # floored, as '%'
+    assert constant("pow(2, -1)") == 0.5
+
+
+SPECIAL = ["erf", "erfc", "gamma", "lgamma", "besj0", "besj1", "besy0", "besy1"]
+
+
+@pytest.mark.parametrize("name", SPECIAL)
+def test_special_functions_are_wired(name):
+    x = np.linspace(-6.0, 30.0, 37).reshape(37, 1)
+    y = np.linspace(0.5, 1.5, 3).reshape(1, 3)
+    result = compile_expression(f"{name}(x*y)", XY)(x=x, y=y)
+    _assert_same(result, getattr(special, name)(x * y))
+    assert name in FUNCTION_NAMES
+    # against the standard library where it has the function
+    if name in ("erf", "erfc", "gamma", "lgamma"):
+        assert constant(f"{name}(0.75)") == pytest.approx(
+            getattr(math, name)(0.75), rel=1e-13)
+
+
+def test_function_names_is_the_public_set():
+    assert FUNCTION_NAMES >= {
+        "pow", "mod", "cbrt", "erf", "erfc", "gamma", "lgamma", "besj0",
+        "besj1", "besy0", "besy1", "asinh", "acosh", "atanh", "sgn", "int",
+        "where", "sin", "min", "max", "hypot", "sign"}
+    assert "ln" not in FUNCTION_NAMES       # an alias, with a hint only
+    assert isinstance(FUNCTION_NAMES, frozenset)
+
+
+@pytest.mark.parametrize("name", sorted(FUNCTION_NAMES))
+def test_function_names_are_not_variable_names(name):
+    with pytest.raises(ValueError):
+        compile_expression("1", (name,))
+
+
+def test_pi_letter_is_pi():
+    assert constant("\u03c0") == np.pi
+    assert constant("2*\u03c0") == 2.0 * np.pi
+    assert compile_expression("\u03c0*x", XY).names == frozenset({"x"})
+
+
+# --------------------------------------------------------------------------
+# Comparisons, logic, conditionals
+# --------------------------------------------------------------------------
+
+COMPARISONS = [("<", np.less), ("<=", np.less_equal), (">", np.greater),
+               (">=", np.greater_equal), ("==", np.equal), ("!=", np.not_equal)]
+
+
+def _with_nan() -> tuple[np.ndarray, np.ndarray]:
+    x, y = _arrays()
+    x[3, 3] = np.nan
+    y[4, 0] = np.nan
+    x[5, :] = y[5, :]               # some equal pairs
+    return x, y
+
+
+@pytest.mark.parametrize("symbol,ufunc", COMPARISONS)
+def test_comparison_gives_one_or_zero_ieee(symbol, ufunc):
+    x, y = _with_nan()
+    result = _evaluate(f"x {symbol} y", x=x, y=y)
+    _assert_same(result, ufunc(x, y).astype(np.float64))
+    assert set(np.unique(result)) <= {0.0, 1.0}
+    # IEEE: NaN compares false, except '!='
+    assert constant(f"nan {symbol} nan") == (1.0 if symbol == "!=" else 0.0)
+    assert constant(f"1 {symbol} nan") == (1.0 if symbol == "!=" else 0.0)
+
+
+def test_comparison_chains_mean_and():
+    x, y = _with_nan()
+    expected = (np.less(-1.0, x) & np.less_equal(x, y) & np.less(y, 3.0)).astype(float)
+    _assert_same(_evaluate("-1 < x <= y < 3", x=x, y=y), expected)
+    _assert_same(_evaluate("x < y > 0", x=x, y=y),
+                 (np.less(x, y) & np.greater(y, 0.0)).astype(float))
+    assert constant("1 < 2 < 3") == 1.0
+    assert constant("1 < 3 < 2") == 0.0
+    assert constant("3 > 2 == 2") == 1.0            # (3 > 2) and (2 == 2)
+
+
+def test_comparisons_bind_looser_than_arithmetic():
+    assert constant("1 + 2 < 4") == 1.0
+    assert constant("2 * 3 == 6") == 1.0
+    assert constant("-2^2 < 0") == 1.0
+    assert constant("(1 < 2) + (3 < 4)") == 2.0
+
+
+def _truth(a):
+    return np.where(np.isnan(a), np.nan, (a != 0).astype(float))
+
+
+def test_and_or_not_with_nan_propagation():
+    a = np.array([0.0, 0.0, 1.0, 1.0, np.nan, np.nan, 0.0, -0.0, np.inf, 2.5])
+    b = np.array([0.0, 1.0, 0.0, 1.0, 0.0, 1.0, np.nan, 1.0, 1.0, -3.0])
+    both = np.where(np.isnan(a) | np.isnan(b), np.nan,
+                    ((a != 0) & (b != 0)).astype(float))
+    either = np.where(np.isnan(a) | np.isnan(b), np.nan,
+                      ((a != 0) | (b != 0)).astype(float))
+    negation = np.where(np.isnan(a), np.nan, (a == 0).astype(float))
+    for text in ("x and y", "x && y", "x&&y"):
+        _assert_same(_evaluate(text, x=a, y=b), both)
+    for text in ("x or y", "x || y", "x||y"):
+        _assert_same(_evaluate(text, x=a, y=b), either)
+    for text in ("not x", "!x", "! x", "not(x)"):
+        _assert_same(_evaluate(text, x=a, y=b), negation)
+    _assert_same(_evaluate("!!x", x=a), _truth(a))
+    _assert_same(_evaluate("x and y and x", x=a, y=b), both)
+
+
+def test_and_binds_tighter_than_or():
+    assert constant("1 or 0 and 0") == 1.0
+    assert constant("(1 or 0) and 0") == 0.0
+    assert constant("1 || 0 && 0") == 1.0
+    assert constant("0 && 1 || 1") == 1.0
+
+
+def test_bang_is_a_unary_operator_but_not_is_pythons():
+    # gnuplot/C: !x == 0 is (!x) == 0; Python: not x == 0 is not (x == 0)
+    x = np.array([0.0, 2.0])
+    _assert_same(_evaluate("!x == 0", x=x), [0.0, 1.0])
+    _assert_same(_evaluate("not x == 0", x=x), [0.0, 1.0])
+    _assert_same(_evaluate("!x + 1", x=x), [2.0, 1.0])
+    _assert_same(_evaluate("not x + 1", x=x), [0.0, 0.0])
+    _assert_same(_evaluate("x != 0", x=x), [0.0, 1.0])
+    _assert_same(_evaluate("x!=!x", x=x), [1.0, 1.0])
+    _assert_same(_evaluate("!x^2", x=x), [1.0, 0.0])
+
+
+def test_where_function():
+    x, y = _with_nan()
+    expected = np.where(np.isnan(x), np.nan, np.where(x != 0, y, -y))
+    _assert_same(_evaluate("where(x, y, -y)", x=x, y=y), expected)
+    _assert_same(_evaluate("where(x > 0, x, 0)", x=x, y=y),
+                 np.where(x > 0, x, 0.0))            # NaN > 0 is false: 0
+    assert constant("where(inf, 1, 2)") == 1.0
+    assert constant("where(-0.0, 1, 2)") == 2.0
+    assert np.isnan(constant("where(nan, 1, 2)"))
+    col = np.arange(3.0).reshape(3, 1)
+    row = np.arange(4.0).reshape(1, 4)
+    _assert_same(_evaluate("where(x - 1, y, 7)", x=col, y=row),
+                 np.where(col - 1 != 0, row, 7.0) + np.zeros((3, 4)))
+
+
+def test_conditional_operator_is_where():
+    x, y = _with_nan()
+    _assert_same(_evaluate("x ? y : -y", x=x, y=y), _evaluate("where(x, y, -y)", x=x, y=y))
+    _assert_same(_evaluate("x > 0 ? x : y", x=x, y=y),
+                 np.where(np.greater(x, 0.0), x, y))
+
+
+def test_gnuplot_one_over_zero_leaves_holes():
+    x = np.array([-2.0, -0.0, 0.0, 0.5, 3.0])
+    result = _evaluate("x > 0 ? sin(x) : 1/0", x=x)
+    assert result.dtype == np.float64
+    assert not np.isfinite(result[:3]).any()           # holes where x <= 0
+    np.testing.assert_array_equal(result[3:], np.sin(x[3:]))
+    assert (result[:3] == np.inf).all()
+
+
+def test_conditional_is_right_associative_and_nests_in_the_middle():
+    x = np.array([-2.0, 0.0, 0.5, 2.0])
+    # a ? b : c ? d : e is a ? b : (c ? d : e)
+    _assert_same(_evaluate("x < 0 ? -1 : x < 1 ? 0 : 1", x=x), [-1.0, 0.0, 0.0, 1.0])
+    _assert_same(_evaluate("x < 0 ? -1 : (x < 1 ? 0 : 1)", x=x), [-1.0, 0.0, 0.0, 1.0])
+    # a ? b ? c : d : e is a ? (b ? c : d) : e
+    _assert_same(_evaluate("x > 0 ? x > 1 ? 2 : 1 : 0", x=x), [0.0, 0.0, 1.0, 2.0])
+    _assert_same(_evaluate("x > 0 ? (x > 1 ? 2 : 1) : 0", x=x), [0.0, 0.0, 1.0, 2.0])
+    assert constant("1 ? 0 ? 5 : 6 : 7 ? 8 : 9") == 6.0
+    assert constant("0 ? 0 ? 5 : 6 : 0 ? 8 : 9") == 9.0
+
+
+def test_conditional_has_the_lowest_precedence():
+    assert constant("1 ? 2 : 3 + 10") == 2.0            # else part is 3 + 10
+    assert constant("0 ? 2 : 3 + 10") == 13.0
+    assert constant("(0 ? 2 : 3) + 10") == 13.0
+    assert constant("0 || 1 ? 5 : 6") == 5.0            # (0 || 1) ? 5 : 6
+    assert constant("1 + 1 == 2 ? 5 : 6") == 5.0
+    assert constant("2 * (1 ? 3 : 4)") == 6.0
+
+
+def test_conditional_inside_parentheses_and_arguments():
+    x = np.array([-1.0, 2.0])
+    _assert_same(_evaluate("max(x > 0 ? x : -x, 1.5)", x=x), [1.5, 2.0])
+    _assert_same(_evaluate("atan2(x ? 1 : 2, x < 0 ? 3 : 4)", x=x),
+                 [np.arctan2(1.0, 3.0), np.arctan2(1.0, 4.0)])
+    _assert_same(_evaluate("sin((x > 0 ? x : 0))", x=x), [0.0, np.sin(2.0)])
+    _assert_same(_evaluate("min(1, x ? 2 : 3, x < 0 ? -5 : 5)", x=x), [-5.0, 1.0])
+    _assert_same(_evaluate("(x>0?x:0)^2", x=x), [0.0, 4.0])
+    assert constant("\t1\n?\n2\t:\t3") == 2.0
+
+
+def test_conditional_with_nan_condition_is_nan():
+    x = np.array([np.nan, 1.0, 0.0])
+    result = _evaluate("x ? 10 : 20", x=x)
+    assert np.isnan(result[0]) and list(result[1:]) == [10.0, 20.0]
+    # a comparison with NaN is false, so this one picks the else branch
+    _assert_same(_evaluate("x > 0 ? 10 : 20", x=x), [20.0, 10.0, 20.0])
+
+
+CONDITIONAL_ERRORS = [
+    # text, column, fragment
+    ("x ? 1", 2, "'?' without a matching ':'"),
+    ("x ? y ? 1 : 2", 2, "'?' without a matching ':'"),
+    ("x : 1", 2, "':' without a matching '?'"),
+    ("x ? 1 : 2 : 3", 10, "':' without a matching '?'"),
+    ("(x ? 1) : 2", 3, "'?' without a matching ':'"),
+    ("max(x ? 1, 2 : 3)", 6, "'?' without a matching ':'"),
+    ("x ? (1 : 2)", 7, "':' without a matching '?'"),
+    ("? 1 : 2", 0, "missing condition before '?'"),
+    ("x ? : 1", 4, "missing value between '?' and ':'"),
+    ("x ? 1 :", 6, "missing value after ':'"),
+    ("x ? 1 : ", 6, "missing value after ':'"),
+    ("sin(x ? 1 :)", 10, "missing value after ':'"),
+    ("x ?? 1 : 2", 3, "missing condition before '?'"),
+    ("x ? 1 : (2", 8, "'(' was never closed"),
+    ("x > 0 ? foo(x) : 1", 8, "unknown function 'foo'"),
+    ("x ? 1 : zz", 8, "unknown name 'zz'"),
+    ("x^2 ? 1 : zz", 10, "unknown name 'zz'"),
+    ("x ? 1 : 2 ? zz : 3", 12, "unknown name 'zz'"),
+    ("  x ?\t1 : zz", 10, "unknown name 'zz'"),
+    ("x ? 1 : 2 +", 11, "end of expression"),
+    ("x ? 1 + : 2", 8, "invalid syntax"),
+    ("x ? max(1, 2) : min()", 16, "min takes at least 2 arguments"),
+    ("sin(x ? 1 : 2, 3)", 0, "sin takes 1 argument, got 2"),
+    ("x && !y || zz", 11, "unknown name 'zz'"),
+    ("!!zz", 2, "unknown name 'zz'"),
+    ("x &&", 4, "end of expression"),
+    ("x ||", 4, "end of expression"),
+    ("x && && y", 5, "invalid syntax"),
+    ("x if y else 1", 2, "write c ? a : b or where(c, a, b)"),
+    ("where(x, 1)", 0, "where takes 3 arguments, got 2"),
+    ("x < 1 is y", 6, "'is'"),
+]
+
+
+@pytest.mark.parametrize("text,col,fragment", CONDITIONAL_ERRORS)
+def test_conditional_and_logic_errors(text, col, fragment):
+    err = _error(text)
+    assert fragment in err.message, err.message
+    assert err.col == col, (err.message, err.col)
+    assert "\n" not in str(err)
+
+
+def test_lambda_dict_and_slice_colons_keep_their_messages():
+    assert "lambda" in _error("lambda: 1").message
+    assert "lambda" in _error("(lambda: 0)()").message
+    assert "braces" in _error("{x: 1}").message
+    assert "subscript" in _error("x[1:2]").message
+    assert "':='" in _error("(y := 2)").message
+
+
+def test_ternary_depth_counts_toward_the_limit():
+    x, _ = _arrays()
+    ok = "x ? " * (MAX_DEPTH - 1) + "1" + " : 0" * (MAX_DEPTH - 1)
+    assert len(ok) <= MAX_LENGTH
+    _assert_same(_evaluate(ok, x=x), np.where(x != 0, 1.0, 0.0))
+    chain = "x ? 1 : " * (MAX_DEPTH - 1) + "2"
+    _assert_same(_evaluate(chain, x=x), np.where(x != 0, 1.0, 2.0))
+    for text in ("x ? 1 : " * MAX_DEPTH + "2",
+                 "x ? " * MAX_DEPTH + "1" + " : 0" * MAX_DEPTH,
+                 "(" * 60 + "x ? 1 : " * 41 + "2" + ")" * 60,
+                 "x?1:" * (MAX_LENGTH // 4)):
+        assert len(text) <= MAX_LENGTH
+        err = _error(text)
+        assert str(MAX_DEPTH) in err.message, err.message
+
+
+def test_depth_error_for_ternary_points_into_the_text():
+    # the rewrite stops at the first '?' past the bracket limit ...
+    text = "x ? 1 : " * (MAX_DEPTH + 20) + "2"
+    err = _error(text)
+    assert text[err.col] == "?" and err.col == 8 * MAX_DEPTH + 2
+    # ... the tree check at the first node past the node limit (the
+    # condition of the innermost conditional)
+    text = "x ? 1 : " * MAX_DEPTH + "2"
+    assert _error(text).col == 8 * (MAX_DEPTH - 1)
+
+
+def test_long_logic_chains_within_the_length_limit():
+    x, y = _arrays()
+    text = "x" + " && y" * ((MAX_LENGTH - 1) // 5)
+    assert len(text) <= MAX_LENGTH
+    expected = np.where(np.isnan(x) | np.isnan(y), np.nan,
+                        ((x != 0) & (y != 0)).astype(float))
+    _assert_same(_evaluate(text, x=x, y=y), expected)
+    text = "!" * (MAX_DEPTH - 1) + "x"
+    compile_expression(text, XY)
+    assert str(MAX_DEPTH) in _error("!" * MAX_DEPTH + "x").message
+
+
+# --------------------------------------------------------------------------
+# Hints for common mistakes
+# --------------------------------------------------------------------------
+
+HINTS = [
+    # text, column, exact message
+    ("sin x", 4, "write sin(x): a function's argument goes in parentheses"),
+    ("cos 2*x", 4, "write cos(2*x): a function's argument goes in parentheses"),
+    ("1 + cos 2*x + 1", 8, "write cos(2*x): a function's argument goes in parentheses"),
+    ("log 2", 4, "write log(2): a function's argument goes in parentheses"),
+    ("sin cos(x)", 4, "write sin(cos(x)): a function's argument goes in parentheses"),
+    ("sin(x)cos(y)", 6, "missing '*' between 'sin(x)' and 'cos(y)'"),
+    ("sin(x) cos(y)", 7, "missing '*' between 'sin(x)' and 'cos(y)'"),
+    ("(x+1)(x-1)", 5, "missing '*' between '(x+1)' and '(x-1)'"),
+    ("2(x)", 1, "missing '*' between '2' and '(x)'"),
+    ("2 (x+1)", 2, "missing '*' between '2' and '(x+1)'"),
+    ("sin(x)(y)", 6, "missing '*' between 'sin(x)' and '(y)'"),
+    ("(x ? 1 : 2)(3)", 11, "missing '*' between '(x ? 1 : 2)' and '(3)'"),
+    ("x y", 2, "missing '*' between 'x' and 'y'"),
+    ("2 x", 2, "missing '*' between '2' and 'x'"),
+    ("x sin(y)", 2, "missing '*' between 'x' and 'sin(y)'"),
+    ("(x+1) y", 6, "missing '*' between '(x+1)' and 'y'"),
+    ("x^2 y", 4, "missing '*' between '2' and 'y'"),
+    ("ln(x)", 0, "unknown function 'ln'; did you mean log?"),
+    ("x + ln(y)", 4, "unknown function 'ln'; did you mean log?"),
+    ("ln x", 0, "unknown function 'ln'; did you mean log? (write log(x))"),
+    ("arcsin(x)", 0, "unknown function 'arcsin'; did you mean asin?"),
+    ("arccos(x)", 0, "unknown function 'arccos'; did you mean acos?"),
+    ("arctan(x)", 0, "unknown function 'arctan'; did you mean atan?"),
+    ("arctan2(y, x)", 0, "unknown function 'arctan2'; did you mean atan2?"),
+    ("fabs(x)", 0, "unknown function 'fabs'; did you mean abs?"),
+    ("power(x, 2)", 0, "unknown function 'power'; did you mean pow?"),
+    ("trunc(x)", 0, "unknown function 'trunc'; did you mean int?"),
+    ("j0(x)", 0, "unknown function 'j0'; did you mean besj0?"),
+    ("gammaln(x)", 0, "unknown function 'gammaln'; did you mean lgamma?"),
+    ("sqr(x)", 0, "unknown function 'sqr'; did you mean sqrt?"),   # difflib
+    ("|x|", 0, "'|' is not allowed: write abs(x) for |x|"),
+    ("x * |y - 1|", 4, "'|' is not allowed: write abs(x) for |x|"),
+    ("x\u00b2", 1, "'\u00b2' is not allowed: write ^2 for a power, as in x^2"),
+    ("x\u00b3 + 1", 1, "'\u00b3' is not allowed: write ^3 for a power, as in x^3"),
+    ("x \u00d7 y", 2, "'\u00d7' is not allowed: write '*' to multiply"),
+    ("x \u00b7 y", 2, "'\u00b7' is not allowed: write '*' to multiply"),
+    ("x \u00f7 y", 2, "'\u00f7' is not allowed: write '/' to divide"),
+    ("x \u2212 1", 2, "'\u2212' is not allowed: write '-' (the ASCII minus)"),
+    ("x \u2264 1", 2, "'\u2264' is not allowed: write '<='"),
+    ("\u221ax", 0, "'\u221a' is not allowed: write sqrt(x)"),
+    ("2\u03c0", 0, "invalid number '2\u03c0': write '*' between a number and a name, as in '2*\u03c0'"),
+    ("sin^2(x)", 3, "write sin(x)^2 instead of sin^2(x): the power goes after the call"),
+    ("sin**2(x)", 3, "write sin(x)^2 instead of sin^2(x): the power goes after the call"),
+    ("1 + cos^3(2*x)", 7, "write cos(2*x)^3 instead of cos^3(2*x): the power goes after the call"),
+    ("sin^2 x", 3, "'sin' is a function: write sin(x)^2, not sin^2(x); the power goes after the call"),
+    ("sin^-1(x)", 3, "write asin(x) for the inverse of sin, or sin(x)^-1 for 1/sin(x)"),
+    ("1.5.2", 0, "invalid number '1.5.2'"),
+    ("1,5", 1, "',' is not allowed here: give a single expression (for a decimal number write 1.5, with a point)"),
+    ("3,14*x", 1, "',' is not allowed here: give a single expression (for a decimal number write 3.14, with a point)"),
+    ("sin(0,5*x)", 0, "sin takes 1 argument, got 2 (for a decimal number write 0.5, with a point)"),
+    ("1, 5", 1, "',' is not allowed here: give a single expression"),
+    ("[x+1]*2", 0, "lists ('[...]') are not allowed: use '(' and ')' for grouping"),
+    ("sin[x]", 3, "subscripts ('[...]') are not allowed: call a function with parentheses, as in sin(x)"),
+    ("{x+1}*2", 0, "braces ('{...}') are not allowed: use '(' and ')' for grouping"),
+    ("x!", 1, "'!' after a value (a factorial) is not supported: write gamma(n+1) for n!"),
+    ("np.sin(x)", 2, "attribute access ('.sin') is not allowed: write sin(...) without 'np.'"),
+    ("math.pi * x", 4, "attribute access ('.pi') is not allowed: write pi without 'math.'"),
+    ("PI * x", 0, "unknown name 'PI'; the variables are x, y; did you mean pi?"),
+    ("X + 1", 0, "unknown name 'X'; the variables are x, y; did you mean x?"),
+    ("~x", 0, "operator '~' is not allowed (use 'not' or '!' for a logical not)"),
+    ("x | y", 2, "operator '|' is not allowed (use 'or' or '||' for a logical or)"),
+    ("x & y", 2, "operator '&' is not allowed (use 'and' or '&&' for a logical and)"),
+]
+
+
+@pytest.mark.parametrize("text,col,message", HINTS)
+def test_hint_for_common_mistake(text, col, message):
+    err = _error(text)
+    assert err.message == message
+    assert err.col == col, (err.message, err.col)
+    assert str(err) == f"{message} at column {col + 1}"
+
+
+def test_hints_do_not_refuse_valid_text():
+    x, y = _arrays()
+    for text in ("sin (x)", "sin(x)*cos(y)", "x*y", "atan2(1,5)", "max(1,5)",
+                 "(x+1)*(x-1)", "2*(x)", "abs(x)", "x^2", "sin(x)^2",
+                 "x != y", "x!=y", "\u03c0 * x"):
+        compile_expression(text, XY)(x=x, y=y)
+
+
+def test_alias_hints_yield_to_variables_of_that_name():
+    assert compile_expression("j0 * 2", ("j0",))(j0=np.array([1.5]))[0] == 3.0
+    with pytest.raises(ExpressionError) as info:
+        compile_expression("j0 x", ("j0", "x"))
+    assert info.value.message == "missing '*' between 'j0' and 'x'"
+    with pytest.raises(ExpressionError) as info:
+        compile_expression("j0(x)", ("j0", "x"))
+    assert "'j0' is not a function" in info.value.message
+
+
+def test_hints_in_ranges_point_into_the_range_text():
+    with pytest.raises(ExpressionError) as info:
+        parse_range("0 : 2 pi")
+    assert info.value.col == 6 and "missing '*'" in info.value.message
+    with pytest.raises(ExpressionError) as info:
+        parse_range("-sqrt 2 : 1")
+    assert info.value.col == 6 and "write sqrt(2)" in info.value.message
+
+
+# --------------------------------------------------------------------------
+# peak_arrays: an upper bound on what evaluation really allocates
+# --------------------------------------------------------------------------
+
+PEAK_CASES = [
+    "x*y", "sin(x)+(sin(x)+(sin(x)+sin(y)))", "min(x, y, x*y, 1)", "max(x, 0, y)",
+    "x > 0 ? sin(x) : 1/0", "x < y < 1 < x*y", "x and y or not x", "!x && y",
+    "where(x, y, x*y)", "erf(x) + gamma(y)", "besj0(x*y) * besy1(x)",
+    "lgamma(x) - erfc(y*x)", "x ? y ? 1 : 2 : x*y", "(x > 0) + (y > 0)",
+    "pow(x, y) + mod(x, y)", "int(x) + sgn(y) + cbrt(x)", "gamma(besj0(erf(x)))",
+    "(x*y + x*y) * sin(sin(x))", "x == y", "-(x*y)", "2*pi",
+]
+
+
+@pytest.mark.parametrize("text", PEAK_CASES)
+def test_peak_arrays_bounds_the_real_peak(text):
+    n = 1 << 17
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-5.0, 5.0, n)
+    y = rng.uniform(-5.0, 5.0, n)
+    x[::17] = 0.0
+    expr = compile_expression(text, XY)
+    expr(x=x[:10], y=y[:10])                 # build any tables first
+    tracemalloc.start()
+    try:
+        tracemalloc.reset_peak()
+        before = tracemalloc.get_traced_memory()[0]
+        expr(x=x, y=y)
+        peak = tracemalloc.get_traced_memory()[1] - before
+    finally:
+        tracemalloc.stop()
+    assert peak <= expr.peak_arrays * 8 * n + 65_536, (peak / (8 * n), expr.peak_arrays)
+
+
+def test_peak_arrays_of_new_operations():
+    def peak(text):
+        return compile_expression(text, XY).peak_arrays
+    assert peak("x < y") == 1 and peak("x + y") == 1
+    assert peak("erf(x)") == 2                  # result + block scratch
+    assert peak("where(x, y, 0)") == 2          # result + mask
+    assert peak("x ? y : 0") == peak("where(x, y, 0)")
+    assert peak("2*pi + gamma(3)") == 1         # constants only: scalars
+    assert peak("x > 0 ? sin(x) : 1/0") == 4    # cond, sin, result, mask
+
+
+
+# --------------------------------------------------------------------------
 # Shapes, aliasing, the Expression object
 # --------------------------------------------------------------------------
 
@@ -335,6 +812,35 @@ def test_parse_range_values(text, expected):
     assert type(low) is float and type(high) is float
 
 
+@pytest.mark.parametrize("text,expected", [
+    ("0 : 1 > 0 ? 2*pi : pi", (0.0, 2.0 * np.pi)),
+    ("1 ? 2 : 3 : 4", (2.0, 4.0)),
+    ("0 ? 2 : 3:1 ? 5 : 6", (3.0, 5.0)),
+    ("(1 ? 2 : 3):4", (2.0, 4.0)),
+    ("1 ? 0 ? 1 : 2 : 3 : 0 ? 1 : 7", (2.0, 7.0)),
+    ("-1 : max(1 < 2 ? 5 : 6, 3)", (-1.0, 5.0)),
+    ("0 : pi > 3 && pi < 4 ? 1 : 2", (0.0, 1.0)),
+])
+def test_parse_range_with_conditional_bounds(text, expected):
+    assert parse_range(text) == expected
+
+
+@pytest.mark.parametrize("text,col,fragment", [
+    ("1 ? 2 : 3", None, "every ':' here belongs to a '?'"),
+    ("1 ? 2 : 3 : 4 : 5", 14, "exactly one ':' (found 2)"),
+    ("0 : 1 ? 2", 6, "upper bound: '?' without a matching ':'"),
+    ("0 : 1 ? zz : 2", 8, "upper bound: unknown name 'zz'"),
+    ("1 ? : 2 : 3", 4, "lower bound: missing value between '?' and ':'"),
+    ("0 : 1 ? 2 :", 10, "upper bound: missing value after ':'"),
+])
+def test_parse_range_conditional_errors(text, col, fragment):
+    with pytest.raises(ExpressionError) as info:
+        parse_range(text)
+    assert fragment in info.value.message, info.value.message
+    assert info.value.col == col
+    assert info.value.text == text
+
+
 def test_parse_range_does_not_check_finiteness():
     low, high = parse_range("0:1/0")
     assert low == 0.0 and high == np.inf
@@ -378,11 +884,10 @@ REFUSED = [
     ("x + 'a'", 4, "string"),
     ("f'{x}'", 0, "string"),
     ("b'x'", 0, "string"),
-    ("x < 1", 2, "comparison"),
-    ("x == y", 2, "comparison"),
-    ("x and y", 2, "'and'"),
-    ("x or y", 2, "'or'"),
-    ("not x", 0, "'not'"),
+    ("x is y", 2, "operator 'is' is not allowed"),
+    ("x is not y", 2, "'is not'"),
+    ("x in y", 2, "operator 'in' is not allowed"),
+    ("x < 1 not in y", 6, "'not in'"),
     ("~x", 0, "'~'"),
     ("x if y else 1", 2, "conditional"),
     ("(y := 2)", 3, "':='"),
@@ -404,7 +909,7 @@ REFUSED = [
     ("sin", 0, "'sin' is a function"),
     ("x + log", 4, "'log' is a function"),
     ("x(2)", 1, "'x' is not a function"),
-    ("2(x)", 1, "only named functions"),
+    ("2(x)", 1, "missing '*' between '2' and '(x)'"),
     ("1j", 0, "complex"),
     ("x + 2j", 4, "complex"),
     ("True", 0, "'True'"),
@@ -424,7 +929,7 @@ REFUSED = [
     ("(x + 1", 0, "never closed"),
     ("x)", 1, "unmatched ')'"),
     ("2x", 0, "invalid number '2x'"),
-    ("x y", 2, "invalid syntax"),
+    ("x y", 2, "missing '*' between 'x' and 'y'"),
     ("a\x01", 1, "U+0001"),
     ("x\x00", 1, "U+0000"),
 ]
@@ -465,7 +970,8 @@ def test_syntax_warnings_are_not_leaked():
     ("x^^2", 2),
     ("x^2 +", 5),
     ("x^2 .real", 4),
-    ("2^3 == x", 4),
+    ("2^3 is x", 4),
+    ("2^3 == z", 7),
     ("x^2 + 3y", 6),
 ])
 def test_error_columns_after_caret_rewrite_are_in_original_text(text, col):
@@ -563,12 +1069,16 @@ def test_depth_error_col_points_at_bracket():
 # Hypothesis: random text never raises anything but ExpressionError
 # --------------------------------------------------------------------------
 
-ALPHABET = "0123456789.xyzepi" + "sincoqrtablgfm" + "+-*/%^(),_ " + "[]'=<:;.j#"
+ALPHABET = ("0123456789.xyzepi" + "sincoqrtablgfm" + "+-*/%^(),_ " + "[]'=<:;.j#"
+            + "?!&|>{}\u03c0\u00b2")
 TOKENS = ["x", "y", "z", "pi", "e", "1", "2.5", ".5", "1e-3", "9", "0",
           "+", "-", "*", "/", "%", "^", "**", "(", ")", ",", " ",
           "sin", "cos", "atan2", "min", "max", "log", "sqrt", "hypot",
           "sign", "foo", ".", "[", "]", "=", "<", "j", "lambda", "if",
-          "and", "'", ":"]
+          "and", "'", ":", "?", "!", "&&", "||", "&", "|", "<=", ">", ">=",
+          "==", "!=", "or", "not", "else", "where", "pow", "mod", "erf",
+          "gamma", "lgamma", "besj0", "besy1", "int", "sgn", "cbrt", "ln",
+          ":=", "\u03c0", "1,5", "sin x", "|x|", "x!", "{", "}"]
 
 
 def _check_text(text: str) -> None:
@@ -613,9 +1123,13 @@ REF_UNARY = {
     "acos": np.arccos, "atan": np.arctan, "sinh": np.sinh, "cosh": np.cosh,
     "tanh": np.tanh, "exp": np.exp, "log": np.log, "log10": np.log10,
     "log2": np.log2, "sqrt": np.sqrt, "abs": np.abs, "floor": np.floor,
-    "ceil": np.ceil, "sign": np.sign,
+    "ceil": np.ceil, "sign": np.sign, "sgn": np.sign, "int": np.trunc,
+    "cbrt": np.cbrt, "asinh": np.arcsinh, "acosh": np.arccosh,
+    "atanh": np.arctanh,
 }
-REF_BINARY_FUNCTIONS = {"atan2": np.arctan2, "hypot": np.hypot}
+REF_BINARY_FUNCTIONS = {"atan2": np.arctan2, "hypot": np.hypot,
+                        "pow": np.power, "mod": np.mod}
+REF_COMPARISONS = dict(COMPARISONS)
 REF_OPERATORS = {"+": np.add, "-": np.subtract, "*": np.multiply,
                  "/": np.true_divide, "%": np.mod, "**": np.power,
                  "^": np.power}
@@ -642,6 +1156,13 @@ def _extend(children):
                   children, children),
         st.tuples(st.just("minmax"), st.sampled_from(["min", "max"]),
                   st.lists(children, min_size=2, max_size=4)),
+        st.tuples(st.just("cmp"), st.sampled_from(sorted(REF_COMPARISONS)),
+                  children, children),
+        st.tuples(st.just("logic"), st.sampled_from(["and", "or", "&&", "||"]),
+                  children, children),
+        st.tuples(st.just("not"), st.sampled_from(["not ", "!"]), children),
+        st.tuples(st.just("cond"), st.sampled_from(["?:", "where"]),
+                  children, children, children),
     )
 
 
@@ -674,6 +1195,16 @@ def _render(tree) -> str:
         return f"{op}({text})" if not _is_atom(operand) else f"{op}{text}"
     if kind in ("call1", "call2"):
         return f"{tree[1]}({', '.join(_render(arg) for arg in tree[2:])})"
+    if kind in ("cmp", "logic"):
+        _, op, left, right = tree
+        return f"({_render(left)}) {op} ({_render(right)})"
+    if kind == "not":
+        return f"{tree[1]}({_render(tree[2])})"
+    if kind == "cond":
+        c, a, b = (_render(part) for part in tree[2:])
+        if tree[1] == "where":
+            return f"where({c}, {a}, {b})"
+        return f"({c}) ? ({a}) : ({b})"
     return f"{tree[1]}({', '.join(_render(arg) for arg in tree[2])})"
 
 
@@ -695,6 +1226,20 @@ def _reference(tree, x: np.ndarray, y: np.ndarray):
     if kind == "call2":
         return REF_BINARY_FUNCTIONS[tree[1]](_reference(tree[2], x, y),
                                              _reference(tree[3], x, y))
+    if kind == "cmp":
+        return np.asarray(REF_COMPARISONS[tree[1]](
+            _reference(tree[2], x, y), _reference(tree[3], x, y)), dtype=float)
+    if kind == "logic":
+        a, b = _reference(tree[2], x, y), _reference(tree[3], x, y)
+        combine = np.logical_and if tree[1] in ("and", "&&") else np.logical_or
+        return np.where(np.isnan(a) | np.isnan(b), np.nan,
+                        np.asarray(combine(a != 0, b != 0), dtype=float))
+    if kind == "not":
+        a = _reference(tree[2], x, y)
+        return np.where(np.isnan(a), np.nan, np.asarray(a == 0, dtype=float))
+    if kind == "cond":
+        c, a, b = (_reference(part, x, y) for part in tree[2:])
+        return np.where(np.isnan(c), np.nan, np.where(c != 0, a, b))
     ufunc = np.minimum if tree[1] == "min" else np.maximum
     return functools.reduce(ufunc, [_reference(arg, x, y) for arg in tree[2]])
 

@@ -122,6 +122,7 @@ FUNCS = {"sin": 1, "cos": 1, "exp": 1, "log": 1, "sqrt": 1, "abs": 1, "atan2": 2
 SAFE_NAMES = ["x", "y", "pi", "e", "nan", "inf"]
 BAD_NAMES = ["z", "os", "__import__", "__builtins__", "open", "eval", "sin", "True", "None_"]
 SAFE_OPS = [ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Mod, ast.Pow]
+SAFE_COMPARE = (ast.Eq, ast.NotEq, ast.Lt, ast.LtE, ast.Gt, ast.GtE)
 BAD_OPS = [ast.FloorDiv, ast.LShift, ast.BitOr, ast.BitAnd, ast.MatMult]
 
 leaf = st.one_of(
@@ -145,8 +146,11 @@ def _node(children):
                   st.sampled_from(["real", "__class__", "system", "T"])),
         st.builds(lambda a, b: ast.Subscript(a, b, ast.Load()), children, children),
         st.builds(lambda a: ast.Lambda(ast.arguments([], [], None, [], [], None, []), a), children),
-        st.builds(lambda a, b: ast.Compare(a, [ast.Lt()], [b]), children, children),
-        st.builds(lambda a, b: ast.BoolOp(ast.And(), [a, b]), children, children),
+        st.builds(lambda op, a, b: ast.Compare(a, [op()], [b]),
+                  st.sampled_from([ast.Lt, ast.GtE, ast.NotEq, ast.Is, ast.In, ast.NotIn]), children, children),
+        st.builds(lambda a, b, c: ast.Compare(a, [ast.Lt(), ast.LtE()], [b, c]), children, children, children),
+        st.builds(lambda op, a, b: ast.BoolOp(op(), [a, b]), st.sampled_from([ast.And, ast.Or]), children, children),
+        st.builds(lambda op, a: ast.UnaryOp(op(), a), st.sampled_from([ast.Not, ast.Invert]), children),
         st.builds(lambda a, b, c: ast.IfExp(a, b, c), children, children, children),
         st.builds(lambda a: ast.ListComp(a, [ast.comprehension(ast.Name("x", ast.Store()), a, [], 0)]), children),
         st.builds(lambda a, b: ast.Tuple([a, b], ast.Load()), children, children),
@@ -179,7 +183,12 @@ def _valid(node) -> bool:
     if isinstance(node, ast.BinOp):
         return type(node.op) in SAFE_OPS and _valid(node.left) and _valid(node.right)
     if isinstance(node, ast.UnaryOp):
-        return isinstance(node.op, (ast.USub, ast.UAdd)) and _valid(node.operand)
+        return isinstance(node.op, (ast.USub, ast.UAdd, ast.Not)) and _valid(node.operand)
+    if isinstance(node, ast.Compare):           # comparisons, chained as in Python
+        return (all(isinstance(op, SAFE_COMPARE) for op in node.ops)
+                and _valid(node.left) and all(_valid(c) for c in node.comparators))
+    if isinstance(node, ast.BoolOp):            # and / or
+        return all(_valid(v) for v in node.values)
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name) or node.func.id not in FUNCS or node.keywords:
             return False

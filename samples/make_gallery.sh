@@ -7,9 +7,11 @@ set -x
 surfcli plot "sin(x)*cos(y)" --shade gouraud $S -o plot-gouraud.png
 surfcli plot "sin(x)*cos(y)" --shade flat --grid 30x30 $S -o plot-flat.png
 surfcli plot "exp(-(x^2+y^2)/8)*cos(x)*sin(y)*3" --x -6:6 --y -6:6 --color "#e8a33d" --azimuth 30 --elevation 40 $S -o plot-bumps.png
-surfcli plot "log(x^2+y^2)" --x -3:3 --y -3:3 --color teal --elevation 55 $S -o plot-log.png
+surfcli plot "x^2+y^2 < 1 ? 1/0 : log(x^2+y^2)" --x -3:3 --y -3:3 --color teal --elevation 55 $S -o plot-log.png
+surfcli plot "5*besj0(hypot(x,y))" --x -12:12 --y -12:12 --grid 200x200 --color "#c05a3c" --elevation 35 $S -o plot-bessel.png
 surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi $S -o param-torus.png
 surfcli param "u*cos(v)" "u*sin(v)" "v/3" --u -1:1 --v 0:4*pi --back-color orange --azimuth 20 $S -o param-helicoid.png
+surfcli param "(1+v/2*cos(u/2))*cos(u)" "(1+v/2*cos(u/2))*sin(u)" "v/2*sin(u/2)" --u 0:2*pi --v -1:1 --grid 20x20 --back-color orange $S -o param-moebius.png
 surfcli render meshes/bunny.ply $S -o render-bunny.png
 surfcli render meshes/fandisk.obj --shade flat --azimuth 30 $S -o render-fandisk-flat.png
 surfcli render meshes/suzanne.ply --azimuth -90 --elevation 10 --color "#c8b4a0" $S -o render-suzanne.png

@@ -13,6 +13,7 @@ import math
 import os
 import re
 import sys
+import textwrap
 import time
 import warnings
 from pathlib import Path
@@ -24,6 +25,12 @@ from . import __version__
 from .workers import MAX_THREADS
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+#: The functions of the expression language (surfcli.sources.expression.FUNCTION_NAMES, in the
+#: order --help lists them; not imported, so that --help stays light)
+EXPRESSION_FUNCTIONS = ("sin cos tan asin acos atan atan2 sinh cosh tanh asinh acosh atanh exp log log10 "
+                        "log2 sqrt cbrt abs sign sgn floor ceil int hypot min max pow mod where erf erfc "
+                        "gamma lgamma besj0 besj1 besy0 besy1").split()
 
 
 # ---------------------------------------------------------------------------
@@ -587,11 +594,14 @@ Examples:
   surfcli plot "sin(x)*cos(y)" --shade gouraud -o surface.png
   surfcli plot "-x^2-y^2" --x -2:2 --y -2:2 --grid 80x80
   surfcli plot "exp(-(x^2+y^2)/4)*cos(2*x)" --azimuth 30 --elevation 45 --size 1280x960
-  surfcli plot "log(x^2+y^2)" --shade flat      (undefined points leave holes)
+  surfcli plot "besj0(hypot(x,y))" --x -10:10 --y -10:10 --style surface+lines
+  surfcli plot "x^2+y^2 < 1 ? 1/0 : log(x^2+y^2)" --x -3:3 --y -3:3   (1/0 leaves a hole)
 
-Expressions use x and y, the constants pi and e, + - * / % ** ^ and the functions
-sin cos tan asin acos atan atan2 sinh cosh tanh exp log log10 log2 sqrt abs floor
-ceil min max hypot sign."""
+\b
+Expressions use x and y, the constants pi and e, + - * / % ^ (or **),
+comparisons < <= > >= == !=, and or not (&& || !), c ? a : b, and the functions
+"""
+PLOT_EPILOG += "\n".join(textwrap.wrap(" ".join(EXPRESSION_FUNCTIONS), 80)) + "."
 
 
 @cli.command(cls=ExprCommand, context_settings=CONTEXT, epilog=PLOT_EPILOG)
@@ -620,8 +630,11 @@ Examples:
   surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi
   surfcli param "cos(u)*cos(v)" "sin(u)*cos(v)" "sin(v)" --u 0:2*pi --v -pi/2:pi/2   (a sphere)
   surfcli param "u*cos(v)" "u*sin(v)" "v/2" --u -1:1 --v 0:4*pi --back-color orange
+  surfcli param "(1+v/2*cos(u/2))*cos(u)" "(1+v/2*cos(u/2))*sin(u)" "v/2*sin(u/2)" --u 0:2*pi --v -1:1
+                                                                     (a Moebius strip)
 
-The outer side is the side of x_u x x_v; --back-color colours the other side."""
+The outer side is the side of x_u x x_v; --back-color colours the other side.
+Expressions use u and v and the language of 'surfcli plot --help'."""
 
 
 @cli.command(cls=ExprCommand, context_settings=CONTEXT, epilog=PARAM_EPILOG)

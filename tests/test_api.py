@@ -218,3 +218,20 @@ def test_help_speaks_of_each_commands_source():
     assert "u = u_k" in helps["param"] and "x = x_k" not in helps["param"]
     assert "no parameter lines" in helps["render"] and "x = x_k" not in helps["render"]
     assert "mesh file" not in helps["plot"] and "mesh file" not in helps["param"]
+
+
+def test_help_lists_every_function_and_its_examples_run(tmp_path):
+    import re
+    from surfcli.cli import EXPRESSION_FUNCTIONS, PARAM_EPILOG, PLOT_EPILOG
+    from surfcli.sources.expression import FUNCTION_NAMES
+    assert sorted(EXPRESSION_FUNCTIONS) == sorted(FUNCTION_NAMES)
+    import shlex
+    for epilog in (PLOT_EPILOG, PARAM_EPILOG):
+        for line in epilog.splitlines():
+            line = line.strip()
+            if not line.startswith("surfcli "):
+                continue
+            args = shlex.split(re.sub(r"\s+\(.*\)$", "", line))[1:]
+            args = [a for a in args if a not in ("-o", "surface.png")]
+            res = cli_run(*args, "--size", "32x24", "--aa", "1", "--grid", "20x20", "-o", tmp_path / "e.png")
+            assert res.exit_code == 0 and "warning" not in res.stderr, (line, res.output)

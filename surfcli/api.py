@@ -115,7 +115,7 @@ def _pair(low, form):
             raise ValueError(f"{name} must be {form}, got {value!r}") from None
         a, b = _whole(a, name), _whole(b, name)
         if a < low or b < low:
-            raise ValueError(f"{name} must be at least {low} each way, got {a}x{b}")
+            raise ValueError(f"{name} needs at least {low} each way, got {a}x{b}")
         return a, b
     return coerce
 
@@ -219,18 +219,7 @@ def _whole(value, what: str) -> int:
 
 
 def _check_grid(grid) -> tuple[int, int]:
-    if isinstance(grid, str):
-        try:
-            grid = parse_size(grid)
-        except ValueError:
-            raise ValueError(f"a grid is two sample counts (nx, ny) or 'NxM' such as '150x150', got {grid!r}") from None
-    try:
-        nx, ny = grid
-    except (TypeError, ValueError):
-        raise ValueError(f"a grid is two sample counts (nx, ny), got {grid!r}") from None
-    nx, ny = _whole(nx, "a grid's sample count"), _whole(ny, "a grid's sample count")
-    if nx < 2 or ny < 2:
-        raise ValueError(f"a grid needs at least 2 samples each way, got {nx}x{ny}")
+    nx, ny = _pair(2, "two sample counts (nx, ny) or 'NxM' such as '150x150'")("grid", grid)
     if nx * ny > MAX_GRID_POINTS:
         raise ValueError(f"a {nx}x{ny} grid has {nx * ny} samples, over the limit of {MAX_GRID_POINTS}")
     return nx, ny

@@ -210,22 +210,20 @@ def _nan_where_nan(out: np.ndarray, args) -> np.ndarray:
     return out
 
 
-def _logical_and(*args) -> np.ndarray:
-    """1.0 where every operand is nonzero, else 0.0; NaN if any is NaN."""
-    out = np.empty(_shape(*args))
-    np.logical_and(args[0], args[1], out=out)
-    for arg in args[2:]:
-        np.logical_and(out, arg, out=out)
-    return _nan_where_nan(out, args)
+def _logical(ufunc, what: str):
+    """numpy's logical and / or over two or more operands as 1.0 / 0.0, NaN where any operand is NaN."""
+    def apply(*args) -> np.ndarray:
+        out = np.empty(_shape(*args))
+        ufunc(args[0], args[1], out=out)
+        for arg in args[2:]:
+            ufunc(out, arg, out=out)
+        return _nan_where_nan(out, args)
+    apply.__doc__ = f"1.0 where {what} operand is nonzero, else 0.0; NaN if any is NaN."
+    return apply
 
 
-def _logical_or(*args) -> np.ndarray:
-    """1.0 where any operand is nonzero, else 0.0; NaN if any is NaN."""
-    out = np.empty(_shape(*args))
-    np.logical_or(args[0], args[1], out=out)
-    for arg in args[2:]:
-        np.logical_or(out, arg, out=out)
-    return _nan_where_nan(out, args)
+_logical_and = _logical(np.logical_and, "every")
+_logical_or = _logical(np.logical_or, "any")
 
 
 def _logical_not(arg) -> np.ndarray:

@@ -425,7 +425,7 @@ def _warn_if_empty(stats: dict, settings: RenderSettings) -> None:
         why = (f"{'the triangle covers no pixel' if n == 1 else f'none of the {n} triangles covers a pixel'}: "
                "the surface is seen edge-on (a flat surface at --elevation 0) or lies outside the camera's view")
     else:
-        why = f"{'the triangle' if drawn == 1 else f'the {drawn} triangles'} in view cover no sample (too thin)"
+        why = f"{'the triangle in view covers' if drawn == 1 else f'the {drawn} triangles in view cover'} no sample (too thin)"
     warn(f"nothing is visible: {why}; the image shows only the background")
 
 

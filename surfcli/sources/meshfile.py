@@ -177,13 +177,12 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
 
     size, head = _open_checks(p, name)
     actual = sniff_format(head, size)
-    if actual is not None and actual != ext and not (actual == ".stl" and ext == ".stl"):
+    if actual is not None and actual != ext:
+        shown = "a .tri triangle list" if actual == ".tri" else _format_name(actual)
         if ext in SUPPORTED:
-            warn(f"{name} looks like {_format_name(actual)}, not {_format_name(ext)}; reading it as "
-                 f"{_format_name(actual)}")
+            warn(f"{name} looks like {shown}, not {_format_name(ext)}; reading it as {shown}")
         else:
-            warn(f"{name} has no mesh file extension but looks like {_format_name(actual)}; reading it as "
-                 f"{_format_name(actual)}")
+            warn(f"{name} has no mesh file extension but looks like {shown}; reading it as {shown}")
         ext = actual
     if ext not in SUPPORTED:
         shown = f"'{p.suffix}'" if p.suffix else "no extension"

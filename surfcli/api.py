@@ -66,10 +66,11 @@ def settings_from(**options) -> RenderSettings:
     return RenderSettings(**values)
 
 
-def _as_text_number(name, value, parse):
+def _as_text_number(name, value):
+    """value, or the number its text gives (the CLI's form)."""
     if isinstance(value, str):
         try:
-            return parse(value.strip())
+            return float(value.strip())
         except (ValueError, OverflowError):
             raise ValueError(f"{name}: {value!r} is not a number") from None
     return value
@@ -78,7 +79,7 @@ def _as_text_number(name, value, parse):
 def _number(low=None, high=None):
     """A finite float, optionally inside the open interval (low, high)."""
     def coerce(name, value):
-        value = _as_text_number(name, value, float)
+        value = _as_text_number(name, value)
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise ValueError(f"{name} must be a number, got {value!r}")
         x = float(value)
@@ -93,7 +94,7 @@ def _number(low=None, high=None):
 
 def _whole_number(low, high=None):
     def coerce(name, value):
-        n = _whole(_as_text_number(name, value, float), name)
+        n = _whole(_as_text_number(name, value), name)
         if n < low or (high is not None and n > high):
             allowed = f"from {low} to {high}" if high is not None else f"of at least {low}"
             raise ValueError(f"{name} must be a whole number {allowed}, got {value!r}")

@@ -240,9 +240,6 @@ class ExprCommand(click.Command):
 # ---------------------------------------------------------------------------
 # shared options
 
-CAMERA_OPTIONS = ("azimuth", "elevation", "fov", "ortho", "zoom")     # what --camera decides (api.CAMERA_OPTIONS)
-
-
 #: What the shared options mean for each command's source (its --help speaks of that source only).
 _HELP = {
     "plot": {
@@ -420,7 +417,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     _environment(opts)
     given = {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
     if opts["camera_in"]:
-        clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS if n in given]
+        clash = [f"--{n.replace('_', '-')}" for n in api.CAMERA_OPTIONS if n in given]
         if clash:
             raise click.UsageError(f"--camera sets the view; it cannot be combined with {', '.join(clash)} "
                                    "(--size may change the image size, keeping the camera's aspect ratio)")
@@ -462,7 +459,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         from .render import memory_budget, RenderSettings
         budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
         settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=None if "size" in given else budget // 16)
-        for name in CAMERA_OPTIONS + (() if "size" in given else ("size",)):
+        for name in api.CAMERA_OPTIONS + (() if "size" in given else ("size",)):
             settings.pop(name)
     try:
         rs = api.settings_from(**settings)

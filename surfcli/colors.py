@@ -23,6 +23,7 @@ An alpha below 1 is kept (``parse_rgba``) for the opacity it stands for.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from types import MappingProxyType
@@ -43,16 +44,12 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-_NAMES: list = []
-
-
+@functools.cache
 def _names() -> MappingProxyType:
     """Colour name -> ``#rrggbb`` (read-only), every CSS name Pillow knows."""
-    if not _NAMES:
-        from PIL import ImageColor
-        _NAMES.append(MappingProxyType({name.lower(): code.lower() for name, code in ImageColor.colormap.items()
-                                        if isinstance(code, str) and _HEX_RE.fullmatch(code.lower())}))
-    return _NAMES[0]
+    from PIL import ImageColor
+    return MappingProxyType({name.lower(): code.lower() for name, code in ImageColor.colormap.items()
+                             if isinstance(code, str) and _HEX_RE.fullmatch(code.lower())})
 
 
 def _bad(text: str, why: str = "") -> ValueError:

@@ -310,8 +310,7 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
     # float noise) has no area at the weld's scale: its edges join no fan
     # (they would make the edges they lie on look non-manifold); see
     # collapsed_faces, with which loaders drop such faces first
-    cp = corner_pos.reshape(m, 3)
-    collapsed = (cp[:, 0] == cp[:, 1]) | (cp[:, 1] == cp[:, 2]) | (cp[:, 0] == cp[:, 2])
+    collapsed = collapsed_faces(faces, position)
     if collapsed.any():
         edge[np.repeat(collapsed, 3)] = -1 - np.flatnonzero(np.repeat(collapsed, 3))    # unique: no pairs
     order = np.argsort(edge)                                           # (which of a pair comes first: either)

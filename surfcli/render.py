@@ -224,24 +224,11 @@ def prelit_sides(mesh: Mesh, settings: RenderSettings) -> tuple[bool, bool]:
     return True, settings.back_color is None
 
 
-def _prelit(mesh: Mesh, settings: RenderSettings, front, back, per_face: bool):
-    """front, back (lit colours) with the sides prelit_sides names replaced by the file's colours, as float32."""
-    use_front, use_back = prelit_sides(mesh, settings)
-    if not (use_front or use_back):
-        return front, back
-    f = mesh.faces
-
-    def drawn(colors):          # (n, 3) per vertex, or per face averaged over its corners
-        if per_face:
-            colors = (colors[f[:, 0]] + colors[f[:, 1]] + colors[f[:, 2]]) / 3.0
-        return np.ascontiguousarray(colors, dtype=np.float32)
-
-    file_front, file_back = _base_colors(mesh, settings)
-    if use_front:
-        front = drawn(file_front)
-    if use_back:
-        back = drawn(file_back)
-    return front, back
+def _prelit(mesh: Mesh, settings: RenderSettings, lit, true):
+    """The lit colours (front, back) with the sides prelit_sides names replaced by their true colours
+    (the file's, already lit, per vertex or per face as ``lit``), as float32."""
+    use = prelit_sides(mesh, settings)
+    return tuple(np.ascontiguousarray(t, dtype=np.float32) if u else c for u, c, t in zip(use, lit, true))
 
 
 def _lights(settings: RenderSettings, camera: Camera, sphere):
@@ -258,8 +245,8 @@ def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere,
     from .shading import shade_points
     lights = _lights(settings, camera, sphere)
     front, back = _base_colors(mesh, settings)
-    lit_front, lit_back = shade_points(mesh.vertices, mesh.vertex_normals(), lights, front, back, workers)
-    return _prelit(mesh, settings, lit_front, lit_back, per_face=False)
+    lit = shade_points(mesh.vertices, mesh.vertex_normals(), lights, front, back, workers)
+    return _prelit(mesh, settings, lit, (front, back))
 
 
 def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
@@ -273,8 +260,8 @@ def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, wo
         front = (front[f[:, 0]] + front[f[:, 1]] + front[f[:, 2]]) / 3.0
     if back.ndim == 2:
         back = (back[f[:, 0]] + back[f[:, 1]] + back[f[:, 2]]) / 3.0
-    lit_front, lit_back = shade_points(centroids, mesh.face_normals(), lights, front, back, workers)
-    return _prelit(mesh, settings, lit_front, lit_back, per_face=True)
+    lit = shade_points(centroids, mesh.face_normals(), lights, front, back, workers)
+    return _prelit(mesh, settings, lit, (front, back))
 
 
 def validate_settings(settings: RenderSettings) -> None:

@@ -48,7 +48,6 @@ def test_bad_values_are_value_errors_naming_the_option(option, value):
     text = str(info.value).lower()
     words = {"lights": ("light",), "camera": ("camera",), "ambient": ("ambient",)}.get(option, (option,))
     assert any(w in text for w in words), text
-    assert type(info.value) is not TypeError
 
 
 def test_unknown_options_are_type_errors_like_any_python_call():

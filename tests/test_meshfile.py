@@ -801,7 +801,7 @@ def test_sniffing_stays_quiet_for_right_names_and_unknown_bytes(tmp_path):
     for source, ext in (("bunny.ply", ".ply"), ("torus.STL", ".stl"), ("fandisk.obj", ".obj"),
                         ("Duck.glb", ".glb"), ("busted.STL", ".stl")):
         data = sample(source).read_bytes()
-        assert sniff_format(data[:1 << 16], len(data)) in (ext, None)
+        assert sniff_format(data[:1 << 16], len(data)) == ext
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             try:

@@ -167,22 +167,20 @@ def _shape(*args) -> tuple[int, ...]:
     return np.broadcast_shapes(*(np.shape(arg) for arg in args))
 
 
-def _minimum(*args: np.ndarray) -> np.ndarray:
-    """Elementwise minimum of two or more float64 arrays (NaN propagates)."""
-    out = np.empty(_shape(*args))
-    np.minimum(args[0], args[1], out=out)
-    for arg in args[2:]:
-        np.minimum(out, arg, out=out)
-    return out
+def _fold(ufunc, doc: str):
+    """ufunc folded over two or more operands into one new float64 array of their broadcast shape."""
+    def apply(*args) -> np.ndarray:
+        out = np.empty(_shape(*args))
+        ufunc(args[0], args[1], out=out)
+        for arg in args[2:]:
+            ufunc(out, arg, out=out)
+        return out
+    apply.__doc__ = doc
+    return apply
 
 
-def _maximum(*args: np.ndarray) -> np.ndarray:
-    """Elementwise maximum of two or more float64 arrays (NaN propagates)."""
-    out = np.empty(_shape(*args))
-    np.maximum(args[0], args[1], out=out)
-    for arg in args[2:]:
-        np.maximum(out, arg, out=out)
-    return out
+_minimum = _fold(np.minimum, "Elementwise minimum of two or more float64 arrays (NaN propagates).")
+_maximum = _fold(np.maximum, "Elementwise maximum of two or more float64 arrays (NaN propagates).")
 
 
 def _compare(ufunc, left, right) -> np.ndarray:
@@ -212,12 +210,10 @@ def _nan_where_nan(out: np.ndarray, args) -> np.ndarray:
 
 def _logical(ufunc, what: str):
     """numpy's logical and / or over two or more operands as 1.0 / 0.0, NaN where any operand is NaN."""
+    fold = _fold(ufunc, "")
+
     def apply(*args) -> np.ndarray:
-        out = np.empty(_shape(*args))
-        ufunc(args[0], args[1], out=out)
-        for arg in args[2:]:
-            ufunc(out, arg, out=out)
-        return _nan_where_nan(out, args)
+        return _nan_where_nan(fold(*args), args)
     apply.__doc__ = f"1.0 where {what} operand is nonzero, else 0.0; NaN if any is NaN."
     return apply
 

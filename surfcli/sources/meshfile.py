@@ -68,12 +68,17 @@ _PLY_SIZES = types.MappingProxyType({
 def default_up(path) -> str:
     """The up axis a file of this type usually has: "y" for glTF/GLB, OBJ and PLY (the
     Stanford scans and Blender exports), "z" for STL, OFF and .tri (CAD, 3D printing)."""
-    return "y" if Path(path).suffix.lower() in _Y_UP else "z"
+    return _default_up(Path(path).suffix.lower())
+
+
+def _default_up(ext: str) -> str:
+    return "y" if ext in _Y_UP else "z"
 
 
 _NUMBER = rb"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _TRI_START = re.compile(rb"\s*\d+\s*\n\s*\d+\s+" + _NUMBER + rb"\s+" + _NUMBER + rb"\s+" + _NUMBER + rb"\s*\n")
 _OBJ_LINE = re.compile(rb"^(?:v|vt|vn|f|o|g|s|mtllib|usemtl)\s", re.M)
+_OFF_KEYWORD = re.compile(rb"(?:ST)?C?N?4?n?OFF\s")        # OFF and its variants: COFF, NOFF, 4OFF, STOFF...
 
 
 def sniff_format(head: bytes, size: int) -> str | None:
@@ -94,9 +99,7 @@ def sniff_format(head: bytes, size: int) -> str | None:
     text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
     if b"\0" in head:
         return None
-    first = text.split(None, 1)[0] if text.split(None, 1) else b""
-    if first in (b"OFF", b"COFF", b"NOFF", b"CNOFF", b"STOFF", b"4OFF", b"nOFF") or \
-            (first.endswith(b"OFF") and len(first) <= 6 and first.isalpha()):
+    if _OFF_KEYWORD.match(text):
         return ".off"
     if text[:5].lower() == b"solid" and b"facet" in text.lower():
         return ".stl"
@@ -192,7 +195,7 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
     _precheck(p, name, ext, size, head)
     marks = surfcli_marks(head, ext)
     if up_key == "auto":
-        up_key = marks.get("up") or default_up(f"x{ext}")
+        up_key = marks.get("up") or _default_up(ext)
 
     extras: dict = {}
     try:

@@ -288,7 +288,7 @@ def preflight(settings: RenderSettings, kind: str | None = None, grid=None, expr
     Raises ValueError for bad settings and BudgetError over a limit.
     """
     from .raster import MAX_SIDE
-    from .render import BudgetError, estimate_render_bytes, memory_budget, render_varyings, validate_settings
+    from .render import BudgetError, make_plan, max_planes, memory_budget, validate_settings
 
     validate_settings(settings)
     width, height = settings.image_size()
@@ -304,7 +304,7 @@ def preflight(settings: RenderSettings, kind: str | None = None, grid=None, expr
         build = estimate_grid_bytes(kind or "graph", grid, exprs)
         if settings.style.endswith("lines"):
             build += estimate_line_bytes(settings.lines, grid, exprs)
-    need = max(build, estimate_render_bytes(width, height, aa, n_vertices, n_faces, render_varyings(settings)))
+    need = max(build, make_plan(settings, n_vertices, n_faces, max_planes(settings)).bytes())
     budget = memory_budget(settings)
     if need > budget:
         what = f"{width}x{height} pixels, aa {aa}"

@@ -67,9 +67,9 @@ class GridType(click.ParamType):
             self.fail(f"a grid needs at least 2 samples each way, got {value!r}", param, ctx)
         if n * m > MAX_GRID_POINTS:
             from .api import estimate_grid_bytes, format_bytes
-            from .render import estimate_render_bytes
+            from .render import RenderSettings, make_plan
             need = max(estimate_grid_bytes("graph", (n, m)),
-                       estimate_render_bytes(1, 1, 1, n * m, 2 * (n - 1) * (m - 1)))
+                       make_plan(RenderSettings(size=(1, 1), aa=1), n * m, 2 * (n - 1) * (m - 1), 3).bytes())
             self.fail(f"a {n}x{m} grid has {n * m} samples (about {format_bytes(need)} of buffers), over "
                       f"the limit of {MAX_GRID_POINTS} samples", param, ctx)
         return n, m

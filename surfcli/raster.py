@@ -28,8 +28,8 @@ import numpy as np
 from .workers import Workers, chunks
 
 MAX_SIDE = 1 << 18          # the fixed-point range of the kernels allows this many pixels a side
-TILE_W = 512                # screen tiles of 512 x 16 samples: wide spans amortise the per-row work,
-TILE_H = 16                 # and a tile's depth, id and varyings stay in L2
+from .pipeline import TILE_H, TILE_W  # noqa: E402  screen tiles: wide spans amortise the per-row work,
+#                                     and a tile's depth, id and varyings stay in L2
 CULL_MODES = {"none": 0, "back": 1, "front": 2}
 
 
@@ -77,35 +77,27 @@ def _as_varyings(v, n, name):
     return v
 
 
-def _no_resolve() -> dict:
-    """Placeholder resolve arguments for a full-frame fill (never read)."""
-    z3 = np.zeros(3, dtype=np.float32)
-    return {"face_f": np.zeros((1, 3), dtype=np.float32), "face_b": np.zeros((1, 3), dtype=np.float32),
-            "const_f": np.zeros((1, 3), dtype=np.float32), "const_b": np.zeros((1, 3), dtype=np.float32),
-            "mode": 0, "bg": z3, "aa": 1,
-            "out": np.zeros((1, 1, 3), dtype=np.uint8), "depth_out": np.zeros((1, 1), dtype=np.float32)}
+def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, program, varyings=None,
+                       varyings_back=None, cull: str = "none", op: int | None = None, derivatives: int = 0,
+                       workers: Workers | None = None):
+    """Rasterize at aa x aa samples per pixel and shade and resolve tile by tile, straight into an image.
 
-
-def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, varyings=None,
-                       varyings_back=None, cull: str = "none", depth_test: bool = True, mode: int = 0,
-                       face_front=None,
-                       face_back=None, const_front=(0, 0, 0), const_back=(0, 0, 0),
-                       background=(1, 1, 1), workers: Workers | None = None):
-    """Rasterize at aa x aa samples per pixel and resolve tile by tile, straight into an image.
-
-    The single-pass fast path of :func:`surfcli.render.render`: every tile's
+    The single-pass path of :func:`surfcli.render.render`: every tile's
     samples live in a small per-thread buffer, so no full-size sample buffers
-    exist.  points (n, 3) float64 go through matrix (4, 4) to clip space.
-    mode, face_front/face_back (F, 3), const_front/const_back and background
-    are those of :func:`surfcli.kernels.resolve._resolve`.  depth_test=False
-    draws every fragment, the last triangle in face order winning (the
-    painter's algorithm when the faces come back to front).
+    exist.  points (n, 3) float64 go through matrix (4, 4) to clip space;
+    program is a :class:`surfcli.pipeline.Program`; varyings / varyings_back
+    (n, K) float32 are interpolated for the program, the first `derivatives`
+    of them with their screen derivatives.  op is the fragment operation
+    (default OP_DRAW, the z-buffer; OP_ALWAYS draws every fragment, the last
+    triangle in face order winning: the painter's algorithm when the faces
+    come back to front).
 
     Returns (color (height, width, 3) uint8, depth (height, width) float32
     NDC depth of the sample at each pixel centre -- +inf where empty, and only
     for odd aa (None for even aa) -- , stats).
     """
     from .kernels import registry
+    from .kernels.program import OP_DRAW, U_BG
     kr = registry.get()
     pos = np.ascontiguousarray(points, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int32)
@@ -119,28 +111,21 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
         raise ValueError("face indices out of range")
     var_f = _as_varyings(varyings, n, "varyings")
     var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
-    bg = np.asarray(background, dtype=np.float32)
     color = np.empty((int(height), int(width), 3), dtype=np.uint8)
     # background everywhere (tiles without triangles are never resolved); one
     # whole row first: numpy broadcasts a row far faster than a 3-byte pixel
+    bg = program.uni[U_BG:U_BG + 3]
     row = np.tile(np.clip(np.floor(bg * 255.0 + 0.5), 0, 255).astype(np.uint8), (int(width), 1))
     color[:] = row
     depth = np.full((int(height), int(width)), np.inf, dtype=np.float32)
-    rs = {"face_f": np.ascontiguousarray(face_front if face_front is not None else np.zeros((1, 3)), dtype=np.float32),
-          "face_b": np.ascontiguousarray(face_back if face_back is not None else np.zeros((1, 3)), dtype=np.float32),
-          "const_f": np.asarray(const_front, dtype=np.float32).reshape(1, 3),
-          "const_b": np.asarray(const_back, dtype=np.float32).reshape(1, 3),
-          "mode": int(mode), "bg": bg, "aa": aa, "out": color, "depth_out": depth}
+    draw = {"program": program.args(), "aa": aa, "out": color, "depth_out": depth}
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
-    dummy = RasterResult(depth=np.zeros((1, 1), dtype=np.float32), prim=np.zeros((1, 1), dtype=np.int32),
-                         planes=np.zeros((var_f.shape[1], 1, 1), dtype=np.float32), count=None,
-                         stats={})
     own = workers is None
     workers = workers or Workers(None)
     try:
-        stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], bool(depth_test), False, dummy,
-                     workers, tile_w, tile_h, rs)
+        stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW if op is None else op,
+                     False, None, workers, tile_w, tile_h, draw, int(derivatives))
     finally:
         if own:
             workers.close()
@@ -170,7 +155,8 @@ def _deal(per_tile: np.ndarray, threads: int) -> list[np.ndarray]:
 def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back=None,
               cull: str = "none", depth_test: bool = True, count: bool = False,
               threads: int | None = None, target: RasterResult | None = None,
-              workers: Workers | None = None, matrix=None) -> RasterResult:
+              workers: Workers | None = None, matrix=None, op: int | None = None,
+              derivatives: int = 0) -> RasterResult:
     """Rasterize triangles given in clip space (or mapped to it by `matrix`).
 
     Parameters
@@ -188,7 +174,14 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
         Attributes used by back-facing triangles (default: ``varyings``).
     cull : "none" | "back" | "front"
     depth_test : bool
-        False writes every fragment (last wins).
+        False writes every fragment (last wins): the fragment operation
+        OP_ALWAYS instead of OP_DRAW.
+    op : int, optional
+        The fragment operation (OP_* of :mod:`surfcli.kernels.program`);
+        overrides depth_test.
+    derivatives : int
+        The first this many varyings also get their screen derivatives per
+        sample step, in planes K + 2k (d/dx) and K + 2k + 1 (d/dy).
     count : bool
         Also count the fragments generated at every pixel (before the depth
         test) into ``result.count``: the watertightness check.
@@ -236,10 +229,17 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     if var_b.shape != var_f.shape:
         raise ValueError("varyings_back must have the same shape as varyings")
     K = var_f.shape[1]
+    derivatives = int(derivatives)
+    if not 0 <= derivatives <= K:
+        raise ValueError(f"derivatives must be 0..{K} (the varying count), got {derivatives}")
+    planes = K + 2 * derivatives
+    from .kernels.program import OP_ALWAYS, OP_DRAW
+    if op is None:
+        op = OP_DRAW if depth_test else OP_ALWAYS
 
     if target is None:
-        target = new_target(width, height, K, count)
-    elif target.depth.shape != (height, width) or target.planes.shape[0] != K:
+        target = new_target(width, height, planes, count)
+    elif target.depth.shape != (height, width) or target.planes.shape[0] != planes:
         raise ValueError("target buffers do not match the size or varying count")
     if count and target.count is None:
         target.count = np.zeros((height, width), dtype=np.int32)
@@ -248,7 +248,7 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     workers = workers or Workers(threads)
     try:
         stats = _run(kr, clip, matrix, faces, width, height, var_f, var_b, CULL_MODES[cull],
-                     depth_test, count, target, workers)
+                     int(op), count, target, workers, nd=derivatives)
     finally:
         if own:
             workers.close()
@@ -262,8 +262,11 @@ def _guard_band(W: int, H: int) -> tuple[float, float]:
     return max(1.0, float(1 << 19) / W), max(1.0, float(1 << 19) / H)
 
 
-def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target, workers,
-         tile_w=None, tile_h=None, resolve=None):
+def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers,
+         tile_w=None, tile_h=None, draw=None, nd=0):
+    """Project, set up, clip, bin and fill: into target's whole-frame buffers, or (with draw:
+    the program, aa, out and depth_out of :func:`rasterize_resolved`) one tile at a time,
+    each shaded and resolved as soon as it is drawn."""
     n = len(pos)
     m = len(faces)
     T = workers.threads
@@ -353,28 +356,25 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, depth_test, count, target,
     # 5. fill the tiles: each thread gets a fixed list, balanced by triangle count
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
+    planes = K + 2 * nd
     lists = _deal(per_tile, T)
-    if resolve is None:
-        rs = _no_resolve()
-        local = False
-    else:
-        rs = resolve
-        local = True
 
     def fill(tiles):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)
-        mrow = np.empty(W, dtype=np.float32)
-        wrow = np.empty(W, dtype=np.float64)
-        if local:
-            depth = np.empty((tile_h, tile_w), dtype=np.float32)
-            prim = np.empty((tile_h, tile_w), dtype=np.int32)
-            planes = np.empty((K, tile_h, tile_w), dtype=np.float32)
-        else:
-            depth, prim, planes = target.depth, target.prim, target.planes
-        return kr._raster_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b,
-                                depth, prim, planes, cnt, bool(depth_test), bool(count), scratch, mrow, wrow,
-                                local, rs["face_f"], rs["face_b"], rs["const_f"], rs["const_b"], rs["mode"],
-                                rs["bg"], rs["aa"], rs["out"], rs["depth_out"])
+        if draw is None:
+            mrow = np.empty(W, dtype=np.float32)
+            wrow = np.empty(W, dtype=np.float64)
+            return kr._fill_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+                                  target.depth, target.prim, target.planes, cnt, op, bool(count), scratch, mrow,
+                                  wrow)
+        mrow = np.empty(tile_w, dtype=np.float32)
+        wrow = np.empty(tile_w, dtype=np.float64)
+        depth = np.empty((tile_h, tile_w), dtype=np.float32)
+        prim = np.empty((tile_h, tile_w), dtype=np.int32)
+        vbuf = np.empty((planes, tile_h, tile_w), dtype=np.float32)
+        return kr._draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+                              depth, prim, vbuf, op, scratch, mrow, wrow, *draw["program"], draw["aa"],
+                              draw["out"], draw["depth_out"])
 
     frags = workers.map(fill, [(t,) for t in lists if len(t)])
     return {"triangles": m, "culled": culled, "clipped": nclip, "exact_clipped": len(exact), "drawn": drawn,

@@ -26,10 +26,10 @@ import numpy as np
 
 from .camera import DEFAULT_AZIMUTH, DEFAULT_ELEVATION, DEFAULT_FOV, Camera, frame
 from .hidden import draw_order
-from .mesh import Mesh, MeshError, drop_bad_faces
+from .mesh import Mesh, MeshError
 from .workers import Workers
 
-SHADES = ("gouraud", "flat", "none")
+SHADES = ("gouraud", "flat", "phong", "none")
 DEFAULT_COLOR = (0x5c / 255, 0x9c / 255, 0xd6 / 255)     # #5c9cd6, a soft blue
 DEFAULT_BACKGROUND = (1.0, 1.0, 1.0)
 DEFAULT_SIZE = (800, 600)
@@ -42,6 +42,10 @@ MAX_LINES = 10_000                     # parameter lines each way
 MAX_LINE_WIDTH = 64.0                  # pixels
 LINE_OFFSET = 0.01                     # lines are drawn this fraction of the bounding radius toward the eye,
 LINE_SLOPE = 2.0                       # plus this many times their half width (see line_offsets)
+DEFAULT_SPECULAR_PHONG = 0.3           # --specular with --shade phong (0 with the other modes: today's pictures)
+DEFAULT_SHININESS = 40.0               # --shininess: the Blinn-Phong exponent P
+MAX_SHININESS = 1000.0
+DEFAULT_NAN_COLOR = (0.8, 0.8, 0.8)    # faces whose colour-map value is undefined
 
 
 class BudgetError(ValueError):
@@ -75,6 +79,21 @@ class RenderSettings:
     depth_cue: float = 0.0                            # 0..1: lines fade toward the background with depth
     threads: int | None = None
     max_memory: int | None = None                     # None: $SURFCLI_MAX_MEMORY or DEFAULT_MEMORY_BUDGET
+    specular: float | None = None                     # KS 0..1; None: DEFAULT_SPECULAR_PHONG for phong, else 0
+    shininess: float = DEFAULT_SHININESS              # P 1..1000
+    colormap: str | None = None                       # colour by value through this map (surfcli.colormaps)
+    clim: tuple | None = None                         # (lo, hi) of the map; None: the drawn vertices' range
+    nan_color: tuple = DEFAULT_NAN_COLOR              # faces whose value is undefined
+    texture: object = None                            # None: the file's; "none": off; a surfcli.texture.Texture
+    texture_filter: str = "trilinear"                 # nearest | bilinear | trilinear
+    texture_wrap: str = "repeat"                      # repeat | clamp
+
+    def specular_ks(self) -> float:
+        if self.shade == "none":
+            return 0.0
+        if self.specular is None:
+            return DEFAULT_SPECULAR_PHONG if self.shade == "phong" else 0.0
+        return float(self.specular)
 
     def image_size(self) -> tuple[int, int]:
         if self.camera is not None:
@@ -134,28 +153,14 @@ def parse_bytes(text: str) -> int:
     return int(value)
 
 
-def estimate_render_bytes(width: int, height: int, aa: int, n_vertices: int, n_faces: int,
-                          n_varyings: int = 3) -> int:
-    """Peak bytes of the buffers a render allocates (samples, vertices, triangles)."""
-    samples = width * aa * height * aa
-    per_sample = 4 + 4 + 4 * n_varyings           # depth, prim, varyings
-    per_vertex = 8 * 3 + 8 * 4 + 8 * 4 + 4 * 2 * n_varyings + 4 * 3 + 1
-    per_face = 4 * 3 + 12 + 4 + 16 + 1 + 4 * 2 + 12 * 3
-    return samples * per_sample + width * height * 3 + n_vertices * per_vertex + n_faces * per_face
-
-
-def render_varyings(settings: RenderSettings) -> int:
-    """Per-sample float planes the budget counts: 3 colours, and a line buffer with lines."""
-    return 3 if settings.style == "surface" else 4
-
-
-def check_budget(width, height, aa, n_vertices, n_faces, settings: RenderSettings) -> None:
-    need = estimate_render_bytes(width, height, aa, n_vertices, n_faces, render_varyings(settings))
+def check_budget(plan, settings: RenderSettings) -> None:
+    """BudgetError when the plan's buffers (:meth:`surfcli.pipeline.Plan.bytes`) exceed the budget."""
+    need = plan.bytes()
     budget = memory_budget(settings)
     if need > budget:
         raise BudgetError(
-            f"this render needs about {format_bytes(need)} of buffers ({width}x{height} pixels, "
-            f"aa {aa}, {n_faces} triangles), over the budget of {format_bytes(budget)}; "
+            f"this render needs about {format_bytes(need)} of buffers ({plan.width}x{plan.height} pixels, "
+            f"aa {plan.aa}, {plan.n_faces} triangles), over the budget of {format_bytes(budget)}; "
             "raise it with --max-memory or SURFCLI_MAX_MEMORY")
 
 
@@ -237,33 +242,6 @@ def _lights(settings: RenderSettings, camera: Camera, sphere):
     return resolve_lights(light_rig(settings.lights, settings.ambient), camera.view, center, radius)
 
 
-def shade_vertices(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
-    """Gouraud: per-vertex lit colours, (n, 3) float32 for the outer and inner side.
-
-    sphere: (centre, radius) of the object, for the lights' automatic values.
-    """
-    from .shading import shade_points
-    lights = _lights(settings, camera, sphere)
-    front, back = _base_colors(mesh, settings)
-    lit = shade_points(mesh.vertices, mesh.vertex_normals(), lights, front, back, workers)
-    return _prelit(mesh, settings, lit, (front, back))
-
-
-def shade_faces(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, workers=None):
-    """Flat: one lit colour per face and side, (m, 3) float32 each, from the seed's face normal."""
-    from .shading import shade_points
-    lights = _lights(settings, camera, sphere)
-    f = mesh.faces
-    centroids = (mesh.vertices[f[:, 0]] + mesh.vertices[f[:, 1]] + mesh.vertices[f[:, 2]]) / 3.0
-    front, back = _base_colors(mesh, settings)
-    if front.ndim == 2:
-        front = (front[f[:, 0]] + front[f[:, 1]] + front[f[:, 2]]) / 3.0
-    if back.ndim == 2:
-        back = (back[f[:, 0]] + back[f[:, 1]] + back[f[:, 2]]) / 3.0
-    lit = shade_points(centroids, mesh.face_normals(), lights, front, back, workers)
-    return _prelit(mesh, settings, lit, (front, back))
-
-
 def validate_settings(settings: RenderSettings) -> None:
     if settings.shade not in SHADES:
         raise ValueError(f"shade must be one of {', '.join(SHADES)}, got {settings.shade!r}")
@@ -299,13 +277,64 @@ def validate_settings(settings: RenderSettings) -> None:
             raise ValueError(f"{name} must be finite")
     from .shading import light_rig
     light_rig(settings.lights, settings.ambient)           # ambient given twice, or not a level
+    ks = settings.specular
+    if ks is not None and not (math.isfinite(ks) and 0 <= ks <= 1):
+        raise ValueError(f"specular must be between 0 and 1, got {ks!r}")
+    if not (math.isfinite(settings.shininess) and 1 <= settings.shininess <= MAX_SHININESS):
+        raise ValueError(f"shininess must be between 1 and {MAX_SHININESS:g}, got {settings.shininess!r}")
+    from .kernels.program import FILTERS, WRAPS
+    if settings.texture_filter not in FILTERS:
+        raise ValueError(f"texture filter must be one of {', '.join(FILTERS)}, got {settings.texture_filter!r}")
+    if settings.texture_wrap not in WRAPS:
+        raise ValueError(f"texture wrap must be one of {', '.join(WRAPS)}, got {settings.texture_wrap!r}")
+    if settings.colormap is not None:
+        from .colormaps import table
+        table(settings.colormap)                            # an unknown name lists the known ones
+    if settings.clim is not None:
+        lo, hi = (float(settings.clim[0]), float(settings.clim[1]))
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise ValueError(f"clim must be two finite numbers lo <= hi, got {settings.clim!r}")
+
+
+def _valid_faces(mesh: Mesh) -> Mesh:
+    """The mesh without the faces that cannot be drawn (non-finite, repeated corners, no area);
+    per-face data (materials) follows."""
+    from .kernels import registry
+    if mesh.n_faces == 0:
+        return mesh
+    keep = np.empty(mesh.n_faces, dtype=np.uint8)
+    kept = registry.get()._valid_faces(mesh.vertices, mesh.faces, keep)
+    if kept == mesh.n_faces:
+        return mesh
+    keep = keep.view(bool)
+    changes = {"faces": np.ascontiguousarray(mesh.faces[keep])}
+    if getattr(mesh, "face_material", None) is not None:
+        changes["face_material"] = np.ascontiguousarray(mesh.face_material[keep])
+    return mesh.with_(**changes)
+
+
+@dataclass
+class Look:
+    """How the surface is coloured: the program, its varyings and the Gouraud colours it made."""
+    program: object                          # surfcli.pipeline.Program
+    var_f: np.ndarray | None = None          # (n, K) float32 varyings of the outer side
+    var_b: np.ndarray | None = None          # the inner side's (None: the same)
+    derivatives: int = 0                     # the first varyings that need screen derivatives
+    vertex_colors: np.ndarray | None = None  # Gouraud's lit colours (n, 3), for --mesh-out
+    back_vertex_colors: np.ndarray | None = None
+    extra_bytes: int = 0                     # textures and tables held for the render
+
+    @property
+    def planes(self) -> int:
+        k = 0 if self.var_f is None else self.var_f.shape[1]
+        return k + 2 * self.derivatives
 
 
 def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     """Render a mesh into a :class:`Frame` (see the module docstring)."""
     from . import raster
     from .kernels import warm
-    from .kernels.modes import MODE_CONSTANT, MODE_FACE, MODE_VARYINGS
+    from .kernels.program import OP_ALWAYS, OP_DRAW
 
     settings = settings or RenderSettings()
     validate_settings(settings)
@@ -314,14 +343,26 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     if seconds is not None:
         timings["compile" if compiled else "jit-load"] = seconds
 
-    faces = drop_bad_faces(mesh.vertices, mesh.faces)
-    if len(faces) == 0:
+    mesh = _valid_faces(mesh)
+    if mesh.n_faces == 0:
         raise MeshError("nothing to draw: no valid triangles")
-    if len(faces) != mesh.n_faces:
-        mesh = mesh.with_(faces=faces)
     aa = int(settings.aa)
     width, height = settings.image_size()
-    check_budget(width, height, aa, mesh.n_vertices, mesh.n_faces, settings)
+    surface = settings.style.startswith("surface")
+    lines = settings.style != "surface"
+    polygons = surface or settings.hide_lines
+    op = OP_DRAW if settings.hidden == "zbuffer" else OP_ALWAYS
+
+    # a first plan with the largest varying count, before any per-vertex work
+    points = segments = None
+    if lines:
+        points, segments = line_geometry(mesh, settings.style)
+
+    def plan_for(planes: int, extra: int = 0):
+        return make_plan(settings, mesh.n_vertices, mesh.n_faces, planes,
+                         0 if points is None else len(points), 0 if segments is None else len(segments), extra)
+
+    check_budget(plan_for(max_planes(settings)), settings)
 
     used = used_mask(mesh)
     sphere = bounding_sphere(mesh.vertices, used)
@@ -331,29 +372,15 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
                        settings.ortho, settings.zoom, used=used)
     with Workers(settings.threads) as workers:
         t = time.perf_counter()
-        vertex_colors = back_vertex_colors = None
-        face_f = face_b = np.zeros((1, 3), dtype=np.float32)
-        var_f = var_b = None
-        front, back = _base_colors(mesh, settings)
-        surface = settings.style.startswith("surface")
-        if not surface:                    # only the hiding fill (or nothing) under the lines
-            front = back = rgb(settings.background if settings.fill is None else settings.fill)
-            mode = MODE_CONSTANT
-        elif settings.shade == "gouraud":
-            var_f, var_b = shade_vertices(mesh, camera, settings, sphere, workers)
-            vertex_colors, back_vertex_colors = var_f, var_b
-            mode = MODE_VARYINGS
-        elif settings.shade == "flat":
-            face_f, face_b = shade_faces(mesh, camera, settings, sphere, workers)
-            mode = MODE_FACE
-        elif front.ndim == 2 or back.ndim == 2:
-            n = mesh.n_vertices
-            var_f = np.ascontiguousarray(np.broadcast_to(front, (n, 3)), dtype=np.float32)
-            var_b = np.ascontiguousarray(np.broadcast_to(back, (n, 3)), dtype=np.float32)
-            mode = MODE_VARYINGS
-        else:
-            mode = MODE_CONSTANT
+        if surface:
+            look = surface_look(mesh, camera, settings, sphere, used, workers)
+        else:                              # only the hiding fill (or nothing) under the lines
+            from .pipeline import constant_program
+            fill = rgb(settings.background if settings.fill is None else settings.fill)
+            look = Look(constant_program(fill, fill, rgb(settings.background), rgb(settings.line_color)))
         timings["shade"] = time.perf_counter() - t
+        plan = plan_for(look.planes if polygons else 0, look.extra_bytes)
+        check_budget(plan, settings)
 
         t = time.perf_counter()
         # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
@@ -361,42 +388,287 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         draw_faces = mesh.faces
         if order is not None:
             draw_faces = np.ascontiguousarray(mesh.faces[order])
-            if mode == MODE_FACE:          # flat colours are looked up by primitive id (2 face + back)
-                face_f = np.ascontiguousarray(face_f[order])
-                face_b = np.ascontiguousarray(face_b[order])
-        depth_test = settings.hidden == "zbuffer"
+            look.program.reorder_faces(order)
         mvp = camera.view_projection()
-        cf = np.asarray(front if front.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
-        cb = np.asarray(back if back.ndim == 1 else DEFAULT_COLOR, dtype=np.float32)
-        if settings.style != "surface":
+        if lines:
             color, depth_ndc, rstats = _render_lines(
-                mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, var_f, var_b, mode,
-                face_f, face_b, cf, cb, depth_test, surface or settings.hide_lines, workers)
-            timings["raster"] = time.perf_counter() - t
-            stats = dict(rstats)
-            stats["vertices"] = mesh.n_vertices
-            _warn_if_empty(stats, settings)
-            return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
-                         back_vertex_colors=back_vertex_colors, timings=timings, stats=stats,
-                         _depth_ndc=depth_ndc)
-        color, centre_depth, rstats = raster.rasterize_resolved(
-            mesh.vertices, draw_faces, width, height, aa, mvp, var_f, None if var_b is var_f else var_b,
-            cull=settings.cull, depth_test=depth_test, mode=mode, face_front=face_f, face_back=face_b, const_front=cf,
-            const_back=cb, background=rgb(settings.background), workers=workers)
-        timings["raster"] = time.perf_counter() - t
+                mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
+                points, segments, workers)
+        else:
+            color, centre_depth, rstats = raster.rasterize_resolved(
+                mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
+                None if look.var_b is look.var_f else look.var_b, cull=settings.cull, op=op,
+                derivatives=look.derivatives, workers=workers)
 
-    def depth_ndc():
-        if centre_depth is not None:
-            return centre_depth
-        one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull,
-                               depth_test=depth_test, threads=settings.threads, matrix=mvp)
-        return one.depth
+            def depth_ndc():
+                if centre_depth is not None:
+                    return centre_depth
+                one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
+                                       threads=settings.threads, matrix=mvp)
+                return one.depth
+        timings["raster"] = time.perf_counter() - t
 
     stats = dict(rstats)
     stats["vertices"] = mesh.n_vertices
     _warn_if_empty(stats, settings)
-    return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=vertex_colors,
-                 back_vertex_colors=back_vertex_colors, timings=timings, stats=stats, _depth_ndc=depth_ndc)
+    return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
+                 back_vertex_colors=look.back_vertex_colors, timings=timings, stats=stats, _depth_ndc=depth_ndc)
+
+
+def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: int, n_points: int = 0,
+              n_segments: int = 0, extra: int = 0):
+    """The passes of a render with these settings (:class:`surfcli.pipeline.Plan`): the surface or the
+    hiding fill, then the lines; one tile at a time unless lines need whole-frame samples."""
+    from .kernels.program import OP_ALWAYS, OP_DRAW
+    from .pipeline import Pass, Plan
+    from .workers import thread_count
+    width, height = settings.image_size()
+    aa = int(settings.aa)
+    surface = settings.style.startswith("surface")
+    lines = settings.style != "surface"
+    op = OP_DRAW if settings.hidden == "zbuffer" else OP_ALWAYS
+    passes = []
+    if surface or settings.hide_lines:
+        passes.append(Pass("surface" if surface else "hiding fill", "triangles", op, settings.cull,
+                           planes if surface else 0))
+    if lines:
+        passes.append(Pass("lines", "lines", OP_DRAW, "none", 0))
+    return Plan(width, height, aa, passes, "frame" if lines else "tiles", n_vertices, n_faces, n_points,
+                n_segments, thread_count(settings.threads), extra, depth_pass=aa % 2 == 0)
+
+
+def max_planes(settings: RenderSettings) -> int:
+    """The most varying planes a surface look of these settings can need (for the first budget check)."""
+    base = 6 if (settings.colormap is None) else 1      # uv and its derivatives, or a value
+    if settings.shade == "phong":
+        return 6 + max(base, 3)
+    if settings.shade == "gouraud":
+        return 6 + base
+    return max(base, 3)
+
+
+def _eye(camera: Camera) -> tuple[np.ndarray, bool]:
+    """(the eye's world position, False), or for a parallel projection (unit direction toward it, True)."""
+    from .hidden import _viewpoint
+    eye, direction = _viewpoint(camera)
+    if eye is None:
+        return -direction / np.linalg.norm(direction), True
+    return eye, False
+
+
+def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, used, workers=None) -> Look:
+    """The program and varyings of the surface: base colour (constant, vertex colours, colour map or
+    texture) x shade mode (none, Gouraud, flat, Phong), as the lighting model of
+    :mod:`surfcli.kernels.lighting` states it."""
+    from .kernels import program as K
+    from .pipeline import Program
+    from .shading import eye_space_table, shade_points
+
+    prog = Program()
+    prog.color(K.U_BG, rgb(settings.background))
+    prog.color(K.U_LINE, rgb(settings.line_color))
+    prog.color(K.U_NAN, rgb(settings.nan_color))
+    ks = settings.specular_ks()
+    prog.uni[K.U_KS] = ks
+    prog.uni[K.U_SHININESS] = float(settings.shininess)
+    front, back = _base_colors(mesh, settings)
+    prog.color(K.U_FRONT, front if front.ndim == 1 else DEFAULT_COLOR)
+    prog.color(K.U_BACK, back if back.ndim == 1 else DEFAULT_COLOR)
+    n = mesh.n_vertices
+    look = Look(prog)
+    shade = settings.shade
+    prelit = prelit_sides(mesh, settings)
+    kind = _base_kind(mesh, settings)
+    if shade == "phong" and kind in ("const", "vertex") and any(prelit):
+        shade = "gouraud"                  # the file's colours are the picture's already
+
+    # per-sample base colours: their varyings come first (texture coordinates need derivatives)
+    base_planes = []
+    if kind == "map":
+        values = color_values(mesh, settings)
+        lo, hi = _clim(values, used, settings)
+        prog.uni[K.U_CLIM:K.U_CLIM + 2] = (lo, hi)
+        from .colormaps import table
+        prog.cmap = table(settings.colormap)
+        prog.set(K.P_BASE, K.BASE_MAP)
+        base_planes.append(values.astype(np.float32).reshape(n, 1))
+    elif kind == "texture":
+        _texture_program(prog, mesh, settings)
+        look.extra_bytes = prog.texels.nbytes
+        prog.set(K.P_BASE, K.BASE_TEXTURE)
+        base_planes.append(mesh.uv)
+        look.derivatives = 2
+    per_sample = kind in ("map", "texture")
+
+    lights = None
+    if shade != "none":
+        lights = _lights(settings, camera, sphere)
+    eye, ortho = _eye(camera)
+    nb = sum(p.shape[1] for p in base_planes)
+    if shade == "none":
+        prog.set(K.P_SHADE, K.SHADE_NONE)
+        if per_sample:
+            pass
+        elif front.ndim == 2 or back.ndim == 2:
+            prog.set(K.P_SHADE, K.SHADE_VERTEX)        # the finished colour interpolated from the vertices
+            prog.set(K.P_BASE, K.BASE_LIT)
+            prog.set(K.P_COLOR, 0)
+            look.var_f = _rows(front, n)
+            look.var_b = look.var_f if back is front else _rows(back, n)
+            return look
+        else:
+            prog.set(K.P_BASE, K.BASE_LIT)
+            return look
+    elif shade == "gouraud":
+        prog.set(K.P_SHADE, K.SHADE_VERTEX)
+        normals = mesh.vertex_normals()
+        lit_f, lit_b = shade_points(mesh.vertices, normals, lights, front, back, workers, ks, settings.shininess,
+                                    eye, ortho, split=per_sample)
+        if not per_sample:
+            lit_f, lit_b = _prelit(mesh, settings, (lit_f, lit_b), (front, back))
+            prog.set(K.P_BASE, K.BASE_LIT)
+            prog.set(K.P_COLOR, 0)
+            look.var_f, look.var_b = lit_f, lit_b
+            look.vertex_colors, look.back_vertex_colors = lit_f, lit_b
+            return look
+        prog.set(K.P_LIGHT, nb)
+        base_planes_b = list(base_planes)
+        base_planes.append(lit_f)
+        base_planes_b.append(lit_b)
+        look.var_f = np.ascontiguousarray(np.concatenate(base_planes, axis=1), dtype=np.float32)
+        look.var_b = np.ascontiguousarray(np.concatenate(base_planes_b, axis=1), dtype=np.float32)
+    elif shade == "flat":
+        prog.set(K.P_SHADE, K.SHADE_FACE)
+        f = mesh.faces
+        centroids = (mesh.vertices[f[:, 0]] + mesh.vertices[f[:, 1]] + mesh.vertices[f[:, 2]]) / 3.0
+        ff, fb = front, back
+        if ff.ndim == 2:
+            ff = (ff[f[:, 0]] + ff[f[:, 1]] + ff[f[:, 2]]) / 3.0
+        if fb.ndim == 2:
+            fb = (fb[f[:, 0]] + fb[f[:, 1]] + fb[f[:, 2]]) / 3.0
+        lit = shade_points(centroids, mesh.face_normals(), lights, ff, fb, workers, ks, settings.shininess,
+                           eye, ortho, split=per_sample)
+        if not per_sample:
+            lit = _prelit(mesh, settings, lit, (ff, fb))
+            prog.set(K.P_BASE, K.BASE_LIT)
+        prog.face_f, prog.face_b = lit
+        if not per_sample:
+            return look
+    else:                                                # phong: the model per sample
+        prog.set(K.P_SHADE, K.SHADE_PIXEL)
+        prog.set(K.P_ORTHO, 1 if ortho else 0)
+        prog.lights = eye_space_table(lights, camera.view)
+        v = camera.view
+        eye_pos = mesh.vertices @ v[:3, :3].T + v[:3, 3]
+        eye_nrm = mesh.vertex_normals().astype(np.float64) @ v[:3, :3].T
+        prog.set(K.P_NORMAL, nb)
+        prog.set(K.P_POS, nb + 3)
+        planes = base_planes + [eye_nrm, eye_pos]
+        planes_b = list(planes)
+        if not per_sample:
+            if front.ndim == 2 or back.ndim == 2:
+                prog.set(K.P_BASE, K.BASE_VERTEX)
+                prog.set(K.P_COLOR, nb + 6)
+                planes = planes + [_rows(front, n)]
+                planes_b = planes_b + [_rows(back, n)]
+            else:
+                prog.set(K.P_BASE, K.BASE_CONST)
+        look.var_f = np.ascontiguousarray(np.concatenate(planes, axis=1), dtype=np.float32)
+        look.var_b = look.var_f if len(planes_b) == len(planes) and back is front else \
+            np.ascontiguousarray(np.concatenate(planes_b, axis=1), dtype=np.float32)
+    if per_sample:
+        if kind == "map":
+            prog.set(K.P_VALUE, 0)
+        else:
+            prog.set(K.P_UV, 0)
+        if look.var_f is None:                           # none and flat: only the base colour's varyings
+            look.var_f = np.ascontiguousarray(np.concatenate(base_planes, axis=1), dtype=np.float32)
+            look.var_b = look.var_f
+        if kind == "texture":
+            k = look.var_f.shape[1]
+            prog.set(K.P_DUV, k)                         # ds/dx, dt/dx, ds/dy, dt/dy after the varyings
+    return look
+
+
+def _rows(color: np.ndarray, n: int) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(color, (n, 3)), dtype=np.float32)
+
+
+def _base_kind(mesh: Mesh, settings: RenderSettings) -> str:
+    """Where the base colour comes from: "map", "texture", "vertex" or "const"."""
+    if settings.colormap is not None:
+        return "map"
+    if _texture_in_use(mesh, settings):
+        return "texture"
+    front, back = _base_colors(mesh, settings)
+    return "vertex" if front.ndim == 2 or back.ndim == 2 else "const"
+
+
+def _texture_in_use(mesh: Mesh, settings: RenderSettings) -> bool:
+    if isinstance(settings.texture, str) and settings.texture == "none":
+        return False
+    if mesh.uv is None:
+        return False
+    if settings.texture is not None:
+        return True
+    if settings.color is not None:
+        return False
+    return any(m.texture is not None for m in getattr(mesh, "materials", ()))
+
+
+def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
+    """The texture pyramids, the materials and the sampler state of a textured surface."""
+    from .kernels import program as K
+    from .texture import pyramid
+    prog.set(K.P_FILTER, K.FILTERS[settings.texture_filter])
+    prog.set(K.P_WRAP, K.WRAPS[settings.texture_wrap])
+    if settings.texture is not None:                     # --texture IMAGE: one texture, white material
+        materials = [(np.ones(4), settings.texture)]
+        face_mat = np.zeros(1, dtype=np.int32)
+    else:
+        materials = [(np.asarray(m.color, dtype=np.float64), m.texture) for m in mesh.materials]
+        face_mat = mesh.face_material if mesh.face_material is not None else np.zeros(1, dtype=np.int32)
+    texels, levels, mat, mat_lv = [], [], [], []
+    offset = 0
+    cache = {}
+    for color, texture in materials:
+        mat.append(color)
+        if texture is None:
+            mat_lv.append((0, 0))
+            continue
+        if id(texture) not in cache:
+            pyr = pyramid(texture)
+            lv = np.asarray(pyr.levels, dtype=np.int64).copy()
+            lv[:, 0] += offset
+            cache[id(texture)] = (len(levels), len(lv))
+            levels.extend(lv.tolist())
+            texels.append(pyr.texels)
+            offset += len(pyr.texels)
+        mat_lv.append(cache[id(texture)])
+    prog.mat = np.asarray(mat, dtype=np.float32).reshape(-1, 4)
+    prog.mat_lv = np.asarray(mat_lv, dtype=np.int64).reshape(-1, 2)
+    if texels:
+        prog.texels = np.ascontiguousarray(np.concatenate(texels), dtype=np.uint8)
+        prog.levels = np.asarray(levels, dtype=np.int64).reshape(-1, 3)
+    prog.face_mat = np.ascontiguousarray(face_mat, dtype=np.int32)
+
+
+def color_values(mesh: Mesh, settings: RenderSettings) -> np.ndarray:
+    """(n,) float64: the colour-by value per vertex (the source's, else z), NaN where undefined."""
+    values = mesh.extras.get("color_values")
+    if values is None:
+        values = mesh.vertices[:, 2]
+    values = np.asarray(values, dtype=np.float64).reshape(mesh.n_vertices)
+    return np.where(np.isfinite(values), values, np.nan)
+
+
+def _clim(values: np.ndarray, used: np.ndarray, settings: RenderSettings) -> tuple[float, float]:
+    if settings.clim is not None:
+        return float(settings.clim[0]), float(settings.clim[1])
+    v = values[used.view(bool) & np.isfinite(values)]
+    if len(v) == 0:
+        return 0.0, 1.0
+    return float(v.min()), float(v.max())
 
 
 def _warn_if_empty(stats: dict, settings: RenderSettings) -> None:
@@ -467,14 +739,13 @@ def line_offsets(eye_depth: np.ndarray, camera: Camera, radius: float, line_widt
     return np.where(np.isfinite(room), np.minimum(offset, room), 0.0)
 
 
-def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, var_f, var_b, mode,
-                  face_f, face_b, cf, cb, depth_test, polygons, workers):
-    """The styles with lines: whole-frame sample buffers, polygons first, then lines, then the resolve.
-
-    Returns (color, depth_ndc callable, stats).
-    """
+def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
+                  points, segments, workers):
+    """The styles with lines: whole-frame sample buffers, the polygons' pass, then the lines' pass,
+    then the shade stage with the lines on top.  Returns (color, depth_ndc callable, stats)."""
     from . import raster
-    points, segments = line_geometry(mesh, settings.style)
+    from .kernels import program as K
+    from .kernels import registry
     centre, radius = sphere
     v = camera.view
     eye_depth = -(points @ v[2, :3] + v[2, 3])
@@ -486,16 +757,16 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
         cue = np.zeros(len(points))
     moved = _toward_eye(points, camera, line_offsets(eye_depth, camera, radius, settings.line_width))
 
-    def draw(a, colours, pool):
+    def draw(a, shaded, pool):
         Ws, Hs = width * a, height * a
         if polygons:
             target = raster.rasterize(mesh.vertices, draw_faces, Ws, Hs,
-                                      varyings=var_f if colours else None,
-                                      varyings_back=(None if var_b is var_f else var_b) if colours else None,
-                                      cull=settings.cull, depth_test=depth_test, threads=settings.threads,
-                                      workers=pool, matrix=mvp)
+                                      varyings=look.var_f if shaded else None,
+                                      varyings_back=(None if look.var_b is look.var_f else look.var_b) if shaded else None,
+                                      cull=settings.cull, op=op, threads=settings.threads, workers=pool, matrix=mvp,
+                                      derivatives=look.derivatives if shaded else 0)
         else:
-            target = raster.new_target(Ws, Hs, var_f.shape[1] if (colours and var_f is not None) else 0)
+            target = raster.new_target(Ws, Hs, look.planes if shaded else 0)
         lbuf = np.full((Hs, Ws), -1.0, dtype=np.float32)
         drawn = raster.rasterize_lines(moved, segments, target.depth, lbuf, mvp, 0.5 * settings.line_width * a,
                                        cue=cue)
@@ -503,12 +774,9 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
 
     target, lbuf, drawn = draw(aa, True, workers)
     color = np.empty((height, width, 3), dtype=np.uint8)
-    from .kernels import registry
-    bg = rgb(settings.background, np.float32)
-    registry.get()._resolve_lines(target.prim, target.planes, np.ascontiguousarray(face_f, dtype=np.float32),
-                                  np.ascontiguousarray(face_b, dtype=np.float32), cf.reshape(1, 3),
-                                  cb.reshape(1, 3), int(mode), bg, int(aa), lbuf,
-                                  rgb(settings.line_color, np.float32), color)
+    look.program.set(K.P_LINES, 1)
+    registry.get()._shade_resolve(target.prim, target.planes, lbuf, *look.program.args(), int(aa), color,
+                                  0, 0, height, width, 0, 0)
     centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
 
     def depth_ndc():

@@ -600,12 +600,17 @@ def light_table(lights) -> np.ndarray:
     return table
 
 
-def shade_points(points, normals, lights, front_rgb, back_rgb, workers=None):
+def shade_points(points, normals, lights, front_rgb, back_rgb, workers=None, specular: float = 0.0,
+                 shininess: float = 1.0, eye=None, ortho: bool = False, split: bool = False):
     """Apparent colours of both sides at points: ((k, 3) float32 outer, (k, 3) float32 inner).
 
     The same model as :func:`light_intensity` followed by :func:`apparent_color`,
+    plus Blinn-Phong highlights (KS = specular, P = shininess; eye (3,) is the
+    eye's world position, or with ortho the unit direction toward the eye),
     computed in one pass by a kernel.  front_rgb / back_rgb: (3,) or (k, 3)
-    true colours.  workers: a :class:`surfcli.workers.Workers` to split the points.
+    true colours.  split=True returns, per side, (k, 6) float32: the clamped
+    diffuse D and specular S terms, for a base colour that varies per sample.
+    workers: a :class:`surfcli.workers.Workers` to split the points.
     """
     from .kernels import registry
     from .workers import Workers, chunks
@@ -618,15 +623,28 @@ def shade_points(points, normals, lights, front_rgb, back_rgb, workers=None):
         if len(base) not in (1, k):
             raise ValueError("a true colour must be one RGB triple or one per point")
     table = light_table(lights)
-    out_f = np.empty((k, 3), dtype=np.float32)
-    out_b = np.empty((k, 3), dtype=np.float32)
+    cols = 6 if split else 3
+    out_f = np.empty((k, cols), dtype=np.float32)
+    out_b = np.empty((k, cols), dtype=np.float32)
+    eye = np.zeros(3) if eye is None else np.ascontiguousarray(eye, dtype=np.float64).reshape(3)
     shade = registry.get()._shade
     own = workers is None
     workers = workers or Workers(1)
     try:
-        workers.map(lambda lo, hi: shade(pts, nrm, table, base_f, base_b, out_f, out_b, lo, hi),
+        workers.map(lambda lo, hi: shade(pts, nrm, table, base_f, base_b, out_f, out_b, lo, hi, float(specular),
+                                         float(shininess), eye, bool(ortho), bool(split)),
                     chunks(k, workers.threads))
     finally:
         if own:
             workers.close()
     return out_f, out_b
+
+
+def eye_space_table(lights, view) -> np.ndarray:
+    """(L, 12) float64: :func:`light_table` with directions and positions moved into eye space."""
+    table = light_table(lights)
+    view = np.asarray(view, dtype=np.float64)
+    r = view[:3, :3]
+    table[:, 5:8] = table[:, 5:8] @ r.T
+    table[:, 8:11] = table[:, 8:11] @ r.T + view[:3, 3]
+    return table

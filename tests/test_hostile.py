@@ -376,8 +376,9 @@ BUDGET = re.compile(r"needs about [\d.e+]+ [KMGTPE]?i?B .*budget of [\d.]+ [KMGT
     (["--grid", "100000x100000"], ["100000x100000", "TiB of buffers", "limit"]),
     (["--grid", "7000x7000"], ["7000x7000", "budget"]),
     (["--size", "100000x100000"], ["100000x100000", "budget"]),
-    (["--size", "20000x20000"], ["20000x20000", "budget"]),
-    (["--aa", "1000"], ["aa 1000"]),
+    (["--size", "30000x30000"], ["30000x30000", "budget"]),        # the image itself: 6.3 GB
+    # lines need whole-frame sample buffers: 100000x100000 samples
+    (["--size", "1000x1000", "--aa", "100", "--style", "surface+lines"], ["aa 100", "budget"]),
     (["--aa", "100000000000000000000"], ["limit", "a side"]),
     (["--size", "262145x1"], ["262145", "limit"]),
     (["--size", "100000x2", "--aa", "3"], ["300000", "limit"]),
@@ -759,8 +760,9 @@ def test_camera_file_binary_and_directory(runner, outs, tmp_path):
 
 def test_camera_over_budget_with_aa(runner, outs, tmp_path):
     cam = tmp_path / "big.json"
-    cam.write_text(_with(width=4000, height=3000))
-    clean_error(invoke(runner, "plot", "x", *GRID, "--aa", "8", "--camera", cam, *outs.args), 1, "big.json", "budget")
+    cam.write_text(_with(width=12000, height=9000))             # the image alone is 0.7 GiB
+    clean_error(invoke(runner, "plot", "x", *GRID, "--aa", "2", "--camera", cam, "--max-memory", "500M", *outs.args),
+                1, "big.json", "budget")
     clean_error(invoke(runner, "plot", "x", *GRID, "--aa", "80", "--camera", cam, *outs.args), 1, "big.json", "limit")
     outs.check()
 

@@ -1,9 +1,8 @@
 """Ahead-of-time build of the kernels into the extension module ``surfcli.kernels._aot``.
 
 The extension is compiled with ``numba.pycc`` from the very same functions the
-JIT uses (each kernel's ``.py_func`` in :mod:`surfcli.kernels.raster`,
-:mod:`~surfcli.kernels.resolve`, :mod:`~surfcli.kernels.geometry`,
-:mod:`~surfcli.kernels.lighting`), so the kernel source exists once.  It is
+JIT uses (each kernel's ``.py_func`` in the modules the manifest,
+:mod:`surfcli.kernels.manifest`, names), so the kernel source exists once.  It is
 built at install time by ``setup.py`` (its ``build_ext``) and loaded by
 :func:`surfcli.kernels.registry.get`, which falls back to the JIT when the
 module is missing, was built from other sources, or ``SURFCLI_JIT=1``.
@@ -14,8 +13,8 @@ extension that loads in milliseconds and needs no Numba at all.
 
 What makes the AOT functions behave exactly like the JIT ones:
 
-* **One signature table**, :data:`EXPORTS`: for every kernel the registry
-  lists, its parameters (names checked against the Python source at build
+* **One signature table**, the manifest's (``EXPORTS`` here): for every
+  kernel, its parameters (names checked against the Python source at build
   time) and the exact Numba types the wrappers pass: C-contiguous arrays,
   int64/float64/boolean scalars.  An AOT function has one signature, and
   pycc's unboxing checks only the item size of an array (and crashes when even
@@ -23,7 +22,7 @@ What makes the AOT functions behave exactly like the JIT ones:
   checks each argument against this table, and tests/test_aot.py checks the
   table against what the wrappers really pass (:func:`record_calls`; a
   failure prints the rows to paste, see :func:`table_row`).  **A new kernel,
-  or a kernel whose parameters change, needs its row here**; until then the
+  or a kernel whose parameters change, needs its row in the manifest**; until then the
   build refuses and the package uses the JIT.
 * **The same compiler flags**: pycc builds a default ``Flags()`` for its
   exports, which holds the GIL and uses Python's error model.  During the
@@ -63,107 +62,25 @@ import os
 import sys
 import time
 
+from .manifest import KERNELS as EXPORTS
+from .manifest import signature
+
 MODULE_NAME = "_aot"
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 
-# Numba type expressions for the arguments the wrappers pass.
-I8 = "int64"
-F8 = "float64"
-B1 = "boolean"
-I64V = "int64[::1]"
-I64M = "int64[:, ::1]"
-I32V = "int32[::1]"
-F64V = "float64[::1]"
-F32V = "float32[::1]"
-U8V = "uint8[::1]"
-I32M = "int32[:, ::1]"
-F64M = "float64[:, ::1]"
-F32M = "float32[:, ::1]"
-F32C = "float32[:, :, ::1]"
-U8C = "uint8[:, :, ::1]"
-
-#: kernel name -> (source module, return type, ((parameter, type), ...))
-EXPORTS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
-    "_project": ("raster", "void", (
-        ("pos", F64M), ("m", F64M), ("width", I8), ("height", I8), ("gx", F8), ("gy", F8),
-        ("sv", F64M), ("code", U8V), ("lo", I8), ("hi", I8))),
-    "_setup": ("raster", "UniTuple(int64, 3)", (
-        ("faces", I32M), ("code", U8V), ("sv", F64M), ("width", I8), ("height", I8), ("cull", I8),
-        ("tri", I32M), ("state", U8V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("counts", I64V),
-        ("lo", I8), ("hi", I8))),
-    "_clip": ("raster", "UniTuple(int64, 2)", (
-        ("faces", I32M), ("state", U8V), ("pos", F64M), ("m", F64M), ("var_f", F32M), ("var_b", F32M),
-        ("gx", F8), ("gy", F8), ("n_base", I8),
-        ("out_clip", F64M), ("out_var_f", F32M), ("out_var_b", F32M),
-        ("sub_faces", I32M), ("sub_face_id", I32V), ("sub_start", I64V))),
-    "_setup_sub": ("raster", "UniTuple(int64, 2)", (
-        ("sub_faces", I32M), ("sub_face_id", I32V), ("sv", F64M),
-        ("width", I8), ("height", I8), ("cull", I8), ("tri", I32M), ("offset", I8))),
-    "_bin": ("raster", "void", (
-        ("state", U8V), ("sub_start", I64V), ("n_faces", I8), ("tri", I32M),
-        ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("counts", I64V), ("cursor", I64V),
-        ("bins", I32V), ("fill", B1), ("lo", I8), ("hi", I8))),
-    "_raster_tiles": ("raster", "int64", (
-        ("tiles", I32V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
-        ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
-        ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("cnt", I32M),
-        ("depth_test", B1), ("do_count", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V),
-        ("local", B1), ("face_f", F32M), ("face_b", F32M), ("const_f", F32M), ("const_b", F32M),
-        ("mode", I8), ("bg", F32V), ("aa", I8), ("out", U8C), ("depth_out", F32M))),
-    "_resolve": ("resolve", "void", (
-        ("prim", I32M), ("vbuf", F32C), ("face_f", F32M), ("face_b", F32M),
-        ("const_f", F32M), ("const_b", F32M), ("mode", I8), ("bg", F32V), ("aa", I8),
-        ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),
-    "_raster_lines": ("lines", "int64", (
-        ("pos", F64M), ("m", F64M), ("seg", I32M), ("cue", F64V), ("W", I8), ("H", I8), ("hw", F8),
-        ("depth", F32M), ("lbuf", F32M), ("depth_test", B1))),
-    "_resolve_lines": ("lines", "void", (
-        ("prim", I32M), ("vbuf", F32C), ("face_f", F32M), ("face_b", F32M),
-        ("const_f", F32M), ("const_b", F32M), ("mode", I8), ("bg", F32V), ("aa", I8),
-        ("lbuf", F32M), ("line", F32V), ("out", U8C))),
-    "_vertex_normals": ("geometry", "void", (
-        ("vertices", F64M), ("faces", I32M), ("out", F32M))),
-    "_valid_faces": ("geometry", "int64", (
-        ("vertices", F64M), ("faces", I32M), ("keep", U8V))),
-    "_grid_faces": ("geometry", "void", (
-        ("rows", I8), ("cols", I8), ("flip", B1), ("out", I32M))),
-    "_used_mask": ("geometry", "void", (
-        ("faces", I32M), ("used", U8V))),
-    "_bounds": ("geometry", "int64", (
-        ("points", F64M), ("used", U8V), ("out", F64V))),
-    "_view_extents": ("geometry", "void", (
-        ("points", F64M), ("used", U8V), ("view", F64M), ("ortho", B1), ("out", F64V))),
-    "_weld_positions": ("geometry", "void", (
-        ("bits", I64M), ("salt", I8), ("table", I64V), ("position", I64V))),
-    "_crease_fans": ("geometry", "int64", (
-        ("vertices", F64M), ("faces", I32M), ("corner_pos", I64V), ("cos_crease", F8),
-        ("e1", I64V), ("e2", I64V), ("weld", B1), ("start", I64V), ("members", I64V), ("parent", I64V),
-        ("fan_sum", F64M), ("corner_out", I64V), ("source", I64V))),
-    "_shade": ("lighting", "void", (
-        ("points", F64M), ("normals", F32M), ("lights", F64M), ("base_f", F32M), ("base_b", F32M),
-        ("out_f", F32M), ("out_b", F32M), ("lo", I8), ("hi", I8))),
-}
-
 #: modules of this package that are never compiled: they only choose and warm up kernels
 NOT_SOURCES = ("registry.py", "warm.py")
-
-
-def signature(name: str) -> str:
-    """The Numba signature string of kernel `name`, e.g. ``"void(float64[:, ::1], ...)"``."""
-    _, ret, params = EXPORTS[name]
-    return f"{ret}({', '.join(t for _, t in params)})"
 
 
 def sources(folder: str | None = None) -> list[str]:
     """The files whose text decides the generated code, sorted.
 
     Every module of this package but :data:`NOT_SOURCES`: the kernels
-    (raster.py, resolve.py, geometry.py, lighting.py, lines.py), the decorator policy (__init__.py),
-    this table (aot.py), and any module they take constants from.
+    the manifest names, the decorator policy (__init__.py), the manifest and this module, and any module they take constants from.
     """
     folder = folder or _HERE
-    wanted = {f"{module}.py" for module, _, _ in EXPORTS.values()} | {"__init__.py", "aot.py"}
+    wanted = {f"{module}.py" for module, _, _ in EXPORTS.values()} | {"__init__.py", "aot.py", "manifest.py"}
     try:
         present = {n for n in os.listdir(folder) if n.endswith(".py") and not n.startswith((".", "_aot"))}
     except OSError:
@@ -306,8 +223,10 @@ def build(output_dir: str | None = None, output_file: str | None = None,
             raise RuntimeError("cannot read this CPU's features (/proc/cpuinfo) for a host build; "
                                "set SURFCLI_AOT_CPU=generic")
     cc.target_cpu = target_cpu
+    from .manifest import JIT_ONLY
     for name, kernel in kernels.items():
-        cc.export(name, signature(name))(kernel.py_func)
+        if name not in JIT_ONLY:
+            cc.export(name, signature(name))(kernel.py_func)
     cc.export("_source_hash", "int64()")(_constant_function(digest))
     cc.export("_cpu_mask", "int64()")(_constant_function(mask))
 

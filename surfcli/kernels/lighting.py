@@ -1,14 +1,24 @@
-"""Lighting kernel: the seed's model (see :mod:`surfcli.shading`) evaluated per point.
+"""Lighting kernels: the one lighting model (see :mod:`surfcli.shading`), per point or per sample.
 
 :func:`surfcli.shading.light_intensity` is the plain-numpy statement of the
-model and the reference this kernel is tested against; this is the fast path
-used for rendering.  Lights arrive as a table, one row per light:
+diffuse part of the model and tests/reference.py states the whole of it; these
+are the fast paths.  Lights arrive as a table, one row per light, in the space
+of the points they light (world space for per-vertex and per-face shading,
+eye space for per-sample Phong shading):
 
     kind, I0, r, g, b, ex, ey, ez, px, py, pz, min_distance
 
 kind: 0 ambient, 1 directional, 2 point, 3 parallel-point; e is the unit
 direction toward the light, p the lamp position (point) or a point on the
 lighting plane (parallel-point).
+
+The model, for a point x with the unit normal n_s of its visible side, the
+unit vector v toward the eye, and per light its colour c_l, intensity I_l at
+x and unit direction e_l toward it (h_l = normalize(e_l + v)):
+
+    D = sum_ambient I_a c_a + sum_l I_l c_l max(0, <e_l, n_s>)
+    S = sum_l I_l c_l KS max(0, <n_s, h_l>)^P      (lights with <e_l, n_s> > 0)
+    colour = clamp(D * c0 + S, 0, 1)
 """
 
 from __future__ import annotations
@@ -27,70 +37,117 @@ LIGHT_COLUMNS = 12
 
 
 @kernel
-def _shade(points, normals, lights, base_f, base_b, out_f, out_b, lo, hi):
-    """out_f / out_b (n,3) f4 = clamp(I_side * true colour) for points[lo:hi].
+def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, at):
+    """acc[at:at+3] += D and acc[at+3:at+6] += S at point (x, y, z) with unit normal n
+    (the visible side's) and unit eye vector v; S only when ks > 0."""
+    for li in range(lights.shape[0]):
+        kind = int(lights[li, 0])
+        i0 = lights[li, 1]
+        cr = lights[li, 2]
+        cg = lights[li, 3]
+        cb = lights[li, 4]
+        if kind == AMBIENT:
+            acc[at] += i0 * cr
+            acc[at + 1] += i0 * cg
+            acc[at + 2] += i0 * cb
+            continue
+        floor = max(lights[li, 11], 1e-300)
+        # s = I (e . n): the diffuse factor, in the form the seed's model is written
+        if kind == DIRECTIONAL:
+            ex = lights[li, 5]
+            ey = lights[li, 6]
+            ez = lights[li, 7]
+            s = i0 * (nx * ex + ny * ey + nz * ez)
+            intensity = i0
+        elif kind == POINT:
+            tx = lights[li, 8] - x
+            ty = lights[li, 9] - y
+            tz = lights[li, 10] - z
+            d2 = max(tx * tx + ty * ty + tz * tz, floor * floor)
+            r = math.sqrt(d2)
+            s = (tx * nx + ty * ny + tz * nz) * (i0 / (d2 * r))
+            intensity = i0 / d2
+            ex = tx / r
+            ey = ty / r
+            ez = tz / r
+        else:
+            ex = lights[li, 5]
+            ey = lights[li, 6]
+            ez = lights[li, 7]
+            d = (lights[li, 8] - x) * ex + (lights[li, 9] - y) * ey + (lights[li, 10] - z) * ez
+            if d > 0.0:
+                d = max(d, floor)
+                intensity = i0 / (d * d)
+                s = (nx * ex + ny * ey + nz * ez) * intensity
+            else:
+                s = 0.0
+                intensity = 0.0
+        if s > 0.0:
+            acc[at] += s * cr
+            acc[at + 1] += s * cg
+            acc[at + 2] += s * cb
+            if ks > 0.0:
+                hx = ex + vx
+                hy = ey + vy
+                hz = ez + vz
+                hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+                if hn > 0.0:
+                    c = (nx * hx + ny * hy + nz * hz) / hn
+                    if c > 0.0:
+                        f = intensity * ks * c ** shininess
+                        acc[at + 3] += f * cr
+                        acc[at + 4] += f * cg
+                        acc[at + 5] += f * cb
+
+
+@kernel
+def _shade(points, normals, lights, base_f, base_b, out_f, out_b, lo, hi, ks, shininess, eye, ortho, split):
+    """The model at points[lo:hi], both sides: out_f / out_b for the outer / inner side.
 
     points (n,3) f8 world, normals (n,3) f4 unit outward, lights (L,12) f8,
-    base_f / base_b (n,3) or (1,3) f4 true colours of the outer / inner side.
+    base_f / base_b (n,3) or (1,3) f4 true colours of the outer / inner side;
+    eye (3,) f8: the eye's position, or with ortho the unit direction toward it.
+    split=False: out (n,3) f4 = clamp(D c0 + S).  split=True: out (n,6) f4 =
+    clamp(D), clamp(S) (for a base colour that varies per sample; base unused).
     """
     nb_f = base_f.shape[0]
     nb_b = base_b.shape[0]
+    acc = np.zeros(12)
     for v in range(lo, hi):
         x = points[v, 0]
         y = points[v, 1]
         z = points[v, 2]
-        nx = normals[v, 0]
-        ny = normals[v, 1]
-        nz = normals[v, 2]
-        of0 = 0.0
-        of1 = 0.0
-        of2 = 0.0
-        ob0 = 0.0
-        ob1 = 0.0
-        ob2 = 0.0
-        for li in range(lights.shape[0]):
-            kind = int(lights[li, 0])
-            i0 = lights[li, 1]
-            if kind == AMBIENT:
-                of0 += i0 * lights[li, 2]
-                of1 += i0 * lights[li, 3]
-                of2 += i0 * lights[li, 4]
-                ob0 += i0 * lights[li, 2]
-                ob1 += i0 * lights[li, 3]
-                ob2 += i0 * lights[li, 4]
-                continue
-            floor = max(lights[li, 11], 1e-300)
-            if kind == DIRECTIONAL:
-                s = i0 * (nx * lights[li, 5] + ny * lights[li, 6] + nz * lights[li, 7])
-            elif kind == POINT:
-                tx = lights[li, 8] - x
-                ty = lights[li, 9] - y
-                tz = lights[li, 10] - z
-                d2 = max(tx * tx + ty * ty + tz * tz, floor * floor)
-                s = (tx * nx + ty * ny + tz * nz) * (i0 / (d2 * math.sqrt(d2)))
+        nx = np.float64(normals[v, 0])
+        ny = np.float64(normals[v, 1])
+        nz = np.float64(normals[v, 2])
+        vx = 0.0
+        vy = 0.0
+        vz = 0.0
+        if ks > 0.0:
+            if ortho:
+                vx = eye[0]
+                vy = eye[1]
+                vz = eye[2]
             else:
-                ex = lights[li, 5]
-                ey = lights[li, 6]
-                ez = lights[li, 7]
-                d = (lights[li, 8] - x) * ex + (lights[li, 9] - y) * ey + (lights[li, 10] - z) * ez
-                if d > 0.0:
-                    d = max(d, floor)
-                    s = (nx * ex + ny * ey + nz * ez) * (i0 / (d * d))
-                else:
-                    s = 0.0
-            if s > 0.0:
-                of0 += s * lights[li, 2]
-                of1 += s * lights[li, 3]
-                of2 += s * lights[li, 4]
-            elif s < 0.0:
-                ob0 -= s * lights[li, 2]
-                ob1 -= s * lights[li, 3]
-                ob2 -= s * lights[li, 4]
+                vx = eye[0] - x
+                vy = eye[1] - y
+                vz = eye[2] - z
+                vn = math.sqrt(vx * vx + vy * vy + vz * vz)
+                if vn > 0.0:
+                    vx /= vn
+                    vy /= vn
+                    vz /= vn
+        for k in range(12):
+            acc[k] = 0.0
+        _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, 0)
+        _light_sum(x, y, z, -nx, -ny, -nz, lights, vx, vy, vz, ks, shininess, acc, 6)
+        if split:
+            for k in range(6):
+                out_f[v, k] = min(max(acc[k], 0.0), 1.0)
+                out_b[v, k] = min(max(acc[6 + k], 0.0), 1.0)
+            continue
         bf = v if nb_f > 1 else 0
         bb = v if nb_b > 1 else 0
-        out_f[v, 0] = min(max(of0 * base_f[bf, 0], 0.0), 1.0)
-        out_f[v, 1] = min(max(of1 * base_f[bf, 1], 0.0), 1.0)
-        out_f[v, 2] = min(max(of2 * base_f[bf, 2], 0.0), 1.0)
-        out_b[v, 0] = min(max(ob0 * base_b[bb, 0], 0.0), 1.0)
-        out_b[v, 1] = min(max(ob1 * base_b[bb, 1], 0.0), 1.0)
-        out_b[v, 2] = min(max(ob2 * base_b[bb, 2], 0.0), 1.0)
+        for k in range(3):
+            out_f[v, k] = min(max(acc[k] * base_f[bf, k] + acc[3 + k], 0.0), 1.0)
+            out_b[v, k] = min(max(acc[6 + k] * base_b[bb, k] + acc[9 + k], 0.0), 1.0)

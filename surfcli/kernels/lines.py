@@ -11,9 +11,8 @@ tested against the buffer (strictly smaller wins), and where it passes it is
 stored, and the segment's depth-cue value, interpolated perspective-
 correctly, goes to lbuf.  lbuf is -1 where no line was drawn.
 
-:func:`_resolve_lines` is :func:`surfcli.kernels.resolve._resolve` for a whole
-frame with lines on top: a line sample has the line colour blended toward the
-background by its cue value.
+The shade stage (:func:`surfcli.kernels.shade._shade_resolve`) then draws a
+line sample in the line colour, blended toward the background by its cue value.
 """
 
 from __future__ import annotations
@@ -23,8 +22,6 @@ import math
 import numpy as np
 
 from . import kernel
-from .modes import MODE_FACE, MODE_VARYINGS
-from .resolve import _to_byte
 
 
 @kernel
@@ -162,51 +159,3 @@ def _raster_lines(pos, m, seg, cue, W, H, hw, depth, lbuf, depth_test):
                 lbuf[j, i] = np.float32((qa + t * (qb - qa)) / (iwa + t * (iwb - iwa)))
                 written += 1
     return written
-
-
-@kernel
-def _resolve_lines(prim, vbuf, face_f, face_b, const_f, const_b, mode, bg, aa, lbuf, line, out):
-    """out (H, W, 3) u1 from whole-frame samples (H aa, W aa), lines on top.
-
-    prim, vbuf, face_f, face_b, const_f, const_b, mode, bg as in
-    :func:`surfcli.kernels.resolve._resolve`; lbuf (H aa, W aa) f4 is the
-    depth-cue value of a line sample (-1: none); line (3,) f4 the line colour.
-    """
-    inv = 1.0 / (aa * aa)
-    for j in range(out.shape[0]):
-        for i in range(out.shape[1]):
-            r = 0.0
-            g = 0.0
-            b = 0.0
-            for sj in range(j * aa, j * aa + aa):
-                for si in range(i * aa, i * aa + aa):
-                    q = lbuf[sj, si]
-                    if q >= 0.0:
-                        c0 = line[0] + q * (bg[0] - line[0])
-                        c1 = line[1] + q * (bg[1] - line[1])
-                        c2 = line[2] + q * (bg[2] - line[2])
-                    elif prim[sj, si] < 0:
-                        c0 = bg[0]
-                        c1 = bg[1]
-                        c2 = bg[2]
-                    elif mode == MODE_VARYINGS:
-                        c0 = vbuf[0, sj, si]
-                        c1 = vbuf[1, sj, si]
-                        c2 = vbuf[2, sj, si]
-                    else:
-                        p = prim[sj, si]
-                        if mode == MODE_FACE:
-                            src = face_b if (p & 1) == 1 else face_f
-                            f = p >> 1
-                        else:
-                            src = const_b if (p & 1) == 1 else const_f
-                            f = 0
-                        c0 = src[f, 0]
-                        c1 = src[f, 1]
-                        c2 = src[f, 2]
-                    r += c0
-                    g += c1
-                    b += c2
-            out[j, i, 0] = _to_byte(r * inv)
-            out[j, i, 1] = _to_byte(g * inv)
-            out[j, i, 2] = _to_byte(b * inv)

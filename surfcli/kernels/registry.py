@@ -1,9 +1,10 @@
 """Which implementation of the kernels this process uses.
 
 :func:`get` returns a namespace whose attributes are the kernels by name
-(``_project``, ``_setup``, ``_raster_tiles``, ``_resolve``...).  The wrappers
+(``_project``, ``_setup``, ``_draw_tiles``, ``_shade_resolve``...).  The wrappers
 call kernels only through it, so the source of each kernel is written once
-(in :mod:`surfcli.kernels.raster`, :mod:`surfcli.kernels.resolve`, ...) while
+(in :mod:`surfcli.kernels.raster`, :mod:`surfcli.kernels.fill`, ...; the
+manifest :mod:`surfcli.kernels.manifest` lists them) while
 the machine code comes from one of two places, named by the namespace's
 ``kind``:
 
@@ -20,7 +21,7 @@ the machine code comes from one of two places, named by the namespace's
 
 ``namespace.reason`` says why the JIT was chosen ("" for the AOT).
 
-An AOT function has exactly one signature (the table ``aot.EXPORTS``) and
+An AOT function has exactly one signature (the manifest's table) and
 pycc's argument unboxing checks nothing but the item size of arrays, and
 crashes when even that differs; a dtype, dimension or layout the table does
 not expect would read or write the wrong memory.  So every AOT kernel is
@@ -37,16 +38,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-RASTER_KERNELS = ("_project", "_setup", "_clip", "_setup_sub", "_bin", "_raster_tiles")
-RESOLVE_KERNELS = ("_resolve",)
-GEOMETRY_KERNELS = ("_vertex_normals", "_valid_faces", "_grid_faces", "_used_mask", "_bounds", "_view_extents",
-                    "_weld_positions", "_crease_fans")
-LIGHTING_KERNELS = ("_shade",)
-LINE_KERNELS = ("_raster_lines", "_resolve_lines")
+from .manifest import JIT_ONLY, modules
 
-#: source module (in this package) -> the kernels the wrappers take from it
-KERNELS = {"raster": RASTER_KERNELS, "resolve": RESOLVE_KERNELS, "geometry": GEOMETRY_KERNELS,
-           "lighting": LIGHTING_KERNELS, "lines": LINE_KERNELS}
+#: source module (in this package) -> the kernels the wrappers take from it (from the manifest)
+KERNELS = modules()
 
 KINDS = ("aot", "jit")
 
@@ -80,8 +75,7 @@ def _load_aot():
         have = cpu_mask()
         if have is None or needed & ~have:
             return None, "the AOT extension was built for a CPU with features this one lacks"
-    from .aot import EXPORTS
-    missing = [name for name in _names() if not hasattr(_aot, name) or name not in EXPORTS]
+    missing = [name for name in _names() if name not in JIT_ONLY and not hasattr(_aot, name)]
     if missing:
         return None, f"the AOT extension lacks {', '.join(missing)}"
     return _aot, ""
@@ -139,9 +133,11 @@ def _guarded(name: str, fn, params):
 
 
 def _aot_namespace(module) -> SimpleNamespace:
-    from .aot import EXPORTS
+    from .manifest import KERNELS as TABLE
+    jit = _jit("") if JIT_ONLY else None
     return SimpleNamespace(kind="aot", reason="", **{
-        name: _guarded(name, getattr(module, name), EXPORTS[name][2]) for name in _names()})
+        name: getattr(jit, name) if name in JIT_ONLY else _guarded(name, getattr(module, name), TABLE[name][2])
+        for name in _names()})
 
 
 def _jit(reason: str) -> SimpleNamespace:

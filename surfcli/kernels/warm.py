@@ -1,22 +1,21 @@
 """Load (or, on a cold cache, compile) every kernel once, and say which happened.
 
 The kernels are monomorphic: the wrappers always pass the same dtypes and
-layouts, so one tiny call of each, with exactly those types, brings every
-kernel in from Numba's on-disk cache (or compiles it) before real work starts.
+layouts, the ones the manifest (:mod:`surfcli.kernels.manifest`) lists.  So
+each JIT dispatcher is asked for exactly its manifest signature before real
+work starts, which brings it in from Numba's on-disk cache (or compiles it).
 That keeps JIT time out of the stage timings and lets ``--timings`` print a
 separate ``compile:`` line whenever compilation really happened.
 
 With the ahead-of-time extension in use (``registry.get().kind == "aot"``,
 see :mod:`surfcli.kernels.aot`) there is nothing to compile or load: the
 answer is ``(False, None)`` and neither Numba nor the kernel modules are
-imported.
+imported (unless the manifest names JIT-only kernels).
 """
 
 from __future__ import annotations
 
 import time
-
-import numpy as np
 
 from . import registry
 
@@ -24,7 +23,7 @@ from . import registry
 def jit_kernels() -> tuple:
     """The JIT dispatchers the warm-up brings in (imports Numba)."""
     ns = registry.get("jit")
-    return tuple(getattr(ns, name) for names in registry.KERNELS.values() for name in names)
+    return tuple(getattr(ns, name) for name in registry._names())
 
 
 def __getattr__(name):
@@ -39,46 +38,19 @@ def _misses(kernels) -> int:
 
 def ensure_compiled() -> tuple[bool, float | None]:
     """(compiled, seconds): seconds is None when the kernels were already loaded."""
-    if registry.get().kind == "aot":
+    from .manifest import JIT_ONLY, signature
+    aot = registry.get().kind == "aot"
+    if aot and not JIT_ONLY:
         return False, None
-    from . import geometry as kg
-    from . import resolve as kv
-    kernels = jit_kernels()
+    names = [n for n in registry._names() if not aot or n in JIT_ONLY]
+    ns = registry.get("jit")
+    kernels = [getattr(ns, n) for n in names]
     if all(k.signatures for k in kernels):
         return False, None
-    from ..raster import rasterize
+    from numba.core import sigutils
     before = _misses(kernels)
     t = time.perf_counter()
-    # one triangle crossing the near plane (exercises clipping) with 3 varyings
-    clip = np.array([[-0.5, -0.5, 0.0, 1.0], [0.5, -0.5, 0.0, 1.0], [0.0, 0.5, -3.0, 1.0]])
-    faces = np.array([[0, 1, 2]], dtype=np.int32)
-    var = np.ones((3, 3), dtype=np.float32)
-    res = rasterize(clip[:, :3].copy(), faces, 4, 4, var, var * 0.5, count=True, threads=1,
-                    matrix=np.eye(4))
-    out = np.empty((2, 2, 3), dtype=np.uint8)
-    face = np.zeros((1, 3), dtype=np.float32)
-    const = np.zeros(3, dtype=np.float32)
-    kv._resolve(res.prim, res.planes, face, face, face, face, kv.MODE_VARYINGS, const, 2, out, 0, 0, 2, 2, 0, 0)
-    from ..raster import rasterize_resolved
-    rasterize_resolved(clip[:, :3].copy(), faces, 2, 2, 3, np.eye(4), var, var * 0.5, mode=kv.MODE_VARYINGS)
-    kg._vertex_normals(clip[:, :3].copy(), faces, np.empty((3, 3), dtype=np.float32))
-    kg._valid_faces(clip[:, :3].copy(), faces, np.empty(1, dtype=np.uint8))
-    kg._grid_faces(2, 2, False, np.empty((2, 3), dtype=np.int32))
-    used = np.ones(3, dtype=np.uint8)
-    kg._used_mask(faces, used)
-    kg._bounds(clip[:, :3].copy(), used, np.empty(7))
-    kg._view_extents(clip[:, :3].copy(), used, np.eye(4), False, np.empty(6))
-    kg._weld_positions(clip[:, :3].copy().view(np.int64), 1, np.empty(8, dtype=np.int64), np.empty(3, dtype=np.int64))
-    i3 = np.empty(3, dtype=np.int64)
-    kg._crease_fans(clip[:, :3].copy(), faces, np.arange(3), 0.5, np.zeros(0, dtype=np.int64),
-                    np.zeros(0, dtype=np.int64), True, np.empty(4, dtype=np.int64), i3, i3.copy(), np.empty((3, 3)),
-                    i3.copy(), i3.copy())
-    from . import lines as kn
-    lbuf = np.full((4, 4), -1.0, dtype=np.float32)
-    kn._raster_lines(clip[:, :3].copy(), np.eye(4), np.array([[0, 1]], dtype=np.int32), np.zeros(3), 4, 4, 1.0,
-                     res.depth, lbuf, True)
-    kn._resolve_lines(res.prim, res.planes, face, face, face, face, kv.MODE_VARYINGS, const, 2, lbuf, const, out)
-    from . import lighting as kl
-    lights = np.zeros((1, kl.LIGHT_COLUMNS))
-    kl._shade(clip[:, :3].copy(), np.ones((3, 3), dtype=np.float32), lights, var, var, var.copy(), var.copy(), 0, 3)
+    for name, k in zip(names, kernels):
+        args, _ = sigutils.normalize_signature(signature(name))
+        k.compile(tuple(args))
     return _misses(kernels) > before, time.perf_counter() - t

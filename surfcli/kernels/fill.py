@@ -1,0 +1,489 @@
+"""The fill: covered samples of binned triangles into tile buffers, under a fragment operation.
+
+The fill knows nothing of lights or colours.  For every triangle binned to a
+screen tile (see :mod:`surfcli.kernels.raster`) it finds the covered samples
+(the top-left rule on the snapped integer coordinates), computes their depth
+(NDC z, linear in screen space) and any number of perspective-correct
+varyings, and does what the fragment operation (``OP_*`` of
+:mod:`surfcli.kernels.program`) says: test against the depth buffer (smaller
+wins, cleared to +inf) or not, write the depth or not, write the primitive id
+(2 * face + back) and the varyings or not.
+
+The first ``nd`` varyings can also get their exact screen-space derivatives
+per sample step (d/dx then d/dy, planes K + 2k and K + 2k + 1): texture
+coordinates need them for the mip level.
+
+:func:`_fill_tiles` fills whole-frame buffers (multi-pass renders: lines drawn
+after the triangles); :func:`_draw_tiles` fills one tile's buffers at a time
+and hands each tile to the shade stage (:func:`surfcli.kernels.shade._shade_resolve`)
+as soon as it is drawn, so a frame needs no full-size sample buffers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernel
+from .program import OP_ALWAYS, OP_DEPTH, OP_TEST
+from .raster import HALF, SUBPIXEL
+from .shade import _shade_resolve
+
+# The span kernels index their rows from 0 through slices: with indices known
+# to be non-negative Numba emits no wrap-around code and the compiler
+# vectorises the loops, even where they are not inlined.
+
+@kernel
+def _first_inside(e, s, inv, cap):
+    """Smallest t >= 0 with e + t s >= 0, for e < 0 < s (inv ~ 1/s); at most cap."""
+    q = -e * inv
+    if q >= cap:
+        return cap
+    t = np.int64(math.ceil(q))
+    while e + t * s < 0:
+        t += 1
+    while t > 0 and e + (t - 1) * s >= 0:
+        t -= 1
+    return t
+
+
+@kernel
+def _last_inside(e, s, inv, cap):
+    """Largest t with e + t s >= 0, for s < 0 <= e (inv ~ 1/s); at most cap."""
+    q = -e * inv
+    if q >= cap:
+        return cap
+    t = np.int64(math.floor(q))
+    while e + t * s < 0:
+        t -= 1
+    while e + (t + 1) * s >= 0:
+        t += 1
+    return t
+
+
+@kernel
+def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2, test):
+    """Depth-test columns [i0, i1) of one row (every sample passes when test is
+    False) and write depth, primitive id and three perspective-correct varyings
+    a_k = (c_k + i d_k) / (wc + i dw).
+
+    Branch-free, with every old value loaded unconditionally.  Depth is
+    computed in float64; 1/w and the varyings in float32 (the precision they
+    are stored in), which doubles the vector width.  With and without the
+    test the arithmetic is the same, so a sample drawn by the same triangle
+    gets the same bits either way (the painter's picture is the z-buffer's).
+    """
+    always = not test
+    d = drow[i0:i1]
+    p = prow[i0:i1]
+    s0 = r0[i0:i1]
+    s1 = r1[i0:i1]
+    s2 = r2[i0:i1]
+    z0 = zc + i0 * dz
+    # relative to i0, so the float32 terms stay small
+    w0 = np.float32(wc + i0 * dw)
+    dwf = np.float32(dw)
+    b0 = np.float32(c0 + i0 * d0)
+    b1 = np.float32(c1 + i0 * d1)
+    b2 = np.float32(c2 + i0 * d2)
+    e0 = np.float32(d0)
+    e1 = np.float32(d1)
+    e2 = np.float32(d2)
+    one = np.float32(1.0)
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        po = p[k]
+        o0 = s0[k]
+        o1 = s1[k]
+        o2 = s2[k]
+        m = (zf < old) | always
+        d[k] = zf if m else old
+        p[k] = pid if m else po
+        kf = np.float32(k)
+        wv = one / (w0 + kf * dwf)
+        v0 = (b0 + kf * e0) * wv
+        v1 = (b1 + kf * e1) * wv
+        v2 = (b2 + kf * e2) * wv
+        s0[k] = v0 if m else o0
+        s1[k] = v1 if m else o1
+        s2[k] = v2 if m else o2
+
+
+@kernel
+def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow, test, wdepth, wcolor):
+    """Depth-test columns [i0, i1) of one row (every sample passes when test is
+    False), write the depth (if wdepth) and primitive id (if wcolor) where it
+    passes, and record the outcome (1 or 0) in mrow[i0:i1] (f4) for the varyings."""
+    always = not test
+    d = drow[i0:i1]
+    p = prow[i0:i1]
+    mk = mrow[i0:i1]
+    z0 = zc + i0 * dz
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        po = p[k]
+        m = (zf < old) | always
+        d[k] = zf if (m & wdepth) else old
+        p[k] = pid if (m & wcolor) else po
+        mk[k] = np.float32(1.0) if m else np.float32(0.0)
+
+
+@kernel
+def _span_varying(i0, i1, c, dc, wrow, mrow, vrow):
+    """One varying (c + i dc) * wrow[i] written where mrow[i] is set, i in [i0, i1)."""
+    w = wrow[i0:i1]
+    mk = mrow[i0:i1]
+    v = vrow[i0:i1]
+    b = c + i0 * dc
+    for k in range(i1 - i0):
+        x = np.float32((b + k * dc) * w[k])
+        o = v[k]
+        v[k] = x if mk[k] != 0.0 else o
+
+
+@kernel
+def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vrow, xrow, yrow):
+    """The screen derivatives of a varying a = A / Wq (A, Wq linear in the sample position) at
+    columns [i0, i1) where mrow is set: da/dx = (dA/dx - a dWq/dx) / Wq, the same for y;
+    wrow holds 1 / Wq and vrow the values just written."""
+    w = wrow[i0:i1]
+    mk = mrow[i0:i1]
+    v = vrow[i0:i1]
+    x = xrow[i0:i1]
+    y = yrow[i0:i1]
+    for k in range(i1 - i0):
+        a = np.float64(v[k])
+        dx = np.float32((a_di - a * w_di) * w[k])
+        dy = np.float32((a_dj - a * w_dj) * w[k])
+        ox = x[k]
+        oy = y[k]
+        x[k] = dx if mk[k] != 0.0 else ox
+        y[k] = dy if mk[k] != 0.0 else oy
+
+
+@kernel
+def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd,
+               depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
+    """Fill triangles bins[lo:hi] into sample rows [row0, row1) and columns [col0, col1).
+
+    The buffers hold sample (row, col) at (row - oy, col - ox): depth (h, w) f4,
+    prim (h, w) i4, vbuf (K + 2 nd, h, w) f4 and cnt (h, w) i4 (fragments
+    generated, when do_count).  var_f / var_b (n, K) f4 are the varyings of the
+    outer / inner side.  Scratch: scratch (6, K) f8, mrow and wrow rows as wide
+    as the buffers.  Returns the number of fragments generated.
+    """
+    K = var_f.shape[1]
+    test = op != OP_ALWAYS
+    wdepth = op != OP_TEST
+    wcolor = op != OP_DEPTH
+    frags = 0
+    a_base = scratch[0]
+    a_di = scratch[1]
+    a_dj = scratch[2]
+    a_row = scratch[3]
+    for q in range(lo, hi):
+        t = bins[q]
+        bx0 = tri[t, 4]
+        by0 = tri[t, 5]
+        bx1 = tri[t, 6]
+        by1 = tri[t, 7]
+        ry0 = max(by0, row0)
+        ry1 = min(by1, row1 - 1)
+        if ry0 > ry1:
+            continue
+        cx0 = max(bx0, col0)
+        cx1 = min(bx1, col1 - 1)
+        if cx0 > cx1:
+            continue
+        v0 = tri[t, 0]
+        v1 = tri[t, 1]
+        v2 = tri[t, 2]
+        pid = tri[t, 3]
+        X0 = np.int64(sv[v0, 0])
+        Y0 = np.int64(sv[v0, 1])
+        X1 = np.int64(sv[v1, 0])
+        Y1 = np.int64(sv[v1, 1])
+        X2 = np.int64(sv[v2, 0])
+        Y2 = np.int64(sv[v2, 1])
+        # edge v1->v2 (weight of v0), v2->v0 (v1), v0->v1 (v2)
+        A0 = Y1 - Y2
+        B0 = X2 - X1
+        A1 = Y2 - Y0
+        B1 = X0 - X2
+        A2 = Y0 - Y1
+        B2 = X1 - X0
+        # edge a->b has dX = B and dY = -A: a top edge has A == 0 and B > 0,
+        # a left edge A > 0; samples exactly on other edges are outside.
+        # (branch-free: the orientation of mesh edges is unpredictable)
+        bias0 = np.int64(A0 > 0) + np.int64(A0 == 0) * np.int64(B0 > 0) - 1
+        bias1 = np.int64(A1 > 0) + np.int64(A1 == 0) * np.int64(B1 > 0) - 1
+        bias2 = np.int64(A2 > 0) + np.int64(A2 == 0) * np.int64(B2 > 0) - 1
+        px = np.int64(bx0) * SUBPIXEL + HALF
+        py = np.int64(ry0) * SUBPIXEL + HALF
+        E0 = B0 * (py - Y1) + A0 * (px - X1)
+        E1 = B1 * (py - Y2) + A1 * (px - X2)
+        E2 = B2 * (py - Y0) + A2 * (px - X0)
+        area = E0 + E1 + E2
+        s0 = A0 * SUBPIXEL
+        s1 = A1 * SUBPIXEL
+        s2 = A2 * SUBPIXEL
+        tmin = cx0 - bx0
+        tmax = cx1 - bx0
+        e0r = E0 + bias0
+        e1r = E1 + bias1
+        e2r = E2 + bias2
+        var = var_b if (pid & 1) == 1 else var_f
+        inv_area = 1.0 / area
+        z0 = sv[v0, 2]
+        z1 = sv[v1, 2]
+        z2 = sv[v2, 2]
+        iw0 = sv[v0, 3]
+        iw1 = sv[v1, 3]
+        iw2 = sv[v2, 3]
+        if tmax - tmin < 6:
+            # Most triangles of a fine mesh are this narrow and cover a
+            # sample or two, or none: test each sample of the box and,
+            # only for the covered ones, interpolate from the exact
+            # barycentrics (no plane setup, no varying fetched in vain).
+            if nd > 0:
+                # plane slopes per sample step, for the derivatives
+                fa0 = A0 * SUBPIXEL * inv_area
+                fa1 = A1 * SUBPIXEL * inv_area
+                fa2 = A2 * SUBPIXEL * inv_area
+                fb0 = B0 * SUBPIXEL * inv_area
+                fb1 = B1 * SUBPIXEL * inv_area
+                fb2 = B2 * SUBPIXEL * inv_area
+                w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
+                w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2
+                for k in range(nd):
+                    a_di[k] = var[v0, k] * iw0 * fa0 + var[v1, k] * iw1 * fa1 + var[v2, k] * iw2 * fa2
+                    a_dj[k] = var[v0, k] * iw0 * fb0 + var[v1, k] * iw1 * fb1 + var[v2, k] * iw2 * fb2
+            lbx0 = bx0 - ox
+            r0_ = e0r
+            r1_ = e1r
+            r2_ = e2r
+            for j in range(ry0, ry1 + 1):
+                jl = j - oy
+                for ti in range(tmin, tmax + 1):
+                    f0 = r0_ + ti * s0
+                    f1 = r1_ + ti * s1
+                    f2 = r2_ + ti * s2
+                    if (f0 | f1 | f2) < 0:
+                        continue
+                    i = lbx0 + ti
+                    frags += 1
+                    if do_count:
+                        cnt[jl, i] += 1
+                    l0 = (f0 - bias0) * inv_area
+                    l1 = (f1 - bias1) * inv_area
+                    l2 = (f2 - bias2) * inv_area
+                    zf = np.float32(l0 * z0 + l1 * z1 + l2 * z2)
+                    if test and not (zf < depth[jl, i]):
+                        continue
+                    if wdepth:
+                        depth[jl, i] = zf
+                    if not wcolor:
+                        continue
+                    prim[jl, i] = pid
+                    if K > 0:
+                        q0 = l0 * iw0
+                        q1 = l1 * iw1
+                        q2 = l2 * iw2
+                        rs = 1.0 / (q0 + q1 + q2)
+                        for k in range(K):
+                            vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
+                                                         + q2 * var[v2, k]) * rs)
+                        for k in range(nd):
+                            a = np.float64(vbuf[k, jl, i])
+                            vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * rs)
+                            vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * rs)
+                r0_ += B0 * SUBPIXEL
+                r1_ += B1 * SUBPIXEL
+                r2_ += B2 * SUBPIXEL
+            continue
+        # plane equations relative to pixel (bx0, ry0)
+        fa0 = A0 * SUBPIXEL * inv_area
+        fa1 = A1 * SUBPIXEL * inv_area
+        fa2 = A2 * SUBPIXEL * inv_area
+        fb0 = B0 * SUBPIXEL * inv_area
+        fb1 = B1 * SUBPIXEL * inv_area
+        fb2 = B2 * SUBPIXEL * inv_area
+        l0 = E0 * inv_area
+        l1 = E1 * inv_area
+        l2 = E2 * inv_area
+        z_base = z0 * l0 + z1 * l1 + z2 * l2
+        z_di = z0 * fa0 + z1 * fa1 + z2 * fa2
+        z_dj = z0 * fb0 + z1 * fb1 + z2 * fb2
+        w_base = 0.0
+        w_di = 0.0
+        w_dj = 0.0
+        if K > 0:
+            w_base = iw0 * l0 + iw1 * l1 + iw2 * l2
+            w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
+            w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2
+            for k in range(K):
+                q0 = var[v0, k] * iw0
+                q1 = var[v1, k] * iw1
+                q2 = var[v2, k] * iw2
+                a_base[k] = q0 * l0 + q1 * l1 + q2 * l2
+                a_di[k] = q0 * fa0 + q1 * fa1 + q2 * fa2
+                a_dj[k] = q0 * fb0 + q1 * fb1 + q2 * fb2
+        lbx0 = bx0 - ox
+        # reciprocal steps: the span ends are estimated by a multiply and
+        # made exact with integer checks (no division per row)
+        inv_s0 = 1.0 / s0 if s0 != 0 else 0.0
+        inv_s1 = 1.0 / s1 if s1 != 0 else 0.0
+        inv_s2 = 1.0 / s2 if s2 != 0 else 0.0
+        for j in range(ry0, ry1 + 1):
+            dj = j - ry0
+            # span of columns t in [tlo, thi] where all e + t*s >= 0
+            tlo = tmin
+            thi = tmax
+            for edge in range(3):
+                if edge == 0:
+                    e = e0r
+                    s = s0
+                    inv = inv_s0
+                elif edge == 1:
+                    e = e1r
+                    s = s1
+                    inv = inv_s1
+                else:
+                    e = e2r
+                    s = s2
+                    inv = inv_s2
+                if s > 0:
+                    if e < 0:
+                        need = _first_inside(e, s, inv, tmax + 1)
+                        if need > tlo:
+                            tlo = need
+                elif s < 0:
+                    if e < 0:
+                        thi = -1
+                    else:
+                        lim = _last_inside(e, s, inv, tmax)
+                        if lim < thi:
+                            thi = lim
+                else:
+                    if e < 0:
+                        thi = -1
+                if tlo > thi:
+                    break
+            if tlo <= thi:
+                zr = z_base + dj * z_dj
+                wr = w_base + dj * w_dj
+                for k in range(K):
+                    a_row[k] = a_base[k] + dj * a_dj[k]
+                jl = j - oy
+                drow = depth[jl]
+                prow = prim[jl]
+                # a span [i0, i1) known to be covered: branch-free loops
+                # that the compiler vectorises
+                i0 = lbx0 + tlo
+                i1 = lbx0 + thi + 1
+                frags += i1 - i0
+                if do_count:
+                    crow = cnt[jl]
+                    for i in range(i0, i1):
+                        crow[i] += 1
+                zc = zr - lbx0 * z_di
+                # the same span code whatever the operation, so the painter's
+                # order draws the z-buffer's bits
+                if K == 3 and nd == 0 and wdepth and wcolor:
+                    # the common case (Gouraud colours), fused into one loop
+                    wc = wr - lbx0 * w_di
+                    _span3(i0, i1, pid, zc, z_di, wc, w_di,
+                           a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                           a_row[2] - lbx0 * a_di[2], a_di[2],
+                           drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl], test)
+                else:
+                    # any other case: depth and id first (the test's outcome
+                    # kept in mrow), then one pass per varying
+                    _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow, test, wdepth, wcolor)
+                    if K > 0 and wcolor:
+                        wc = wr - lbx0 * w_di
+                        for i in range(i0, i1):
+                            wrow[i] = 1.0 / (wc + i * w_di)
+                        for k in range(K):
+                            _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, jl])
+                        for k in range(nd):
+                            _span_deriv(i0, i1, a_di[k], w_di, a_dj[k], w_dj, wrow, mrow, vbuf[k, jl],
+                                        vbuf[K + 2 * k, jl], vbuf[K + 2 * k + 1, jl])
+            e0r += B0 * SUBPIXEL
+            e1r += B1 * SUBPIXEL
+            e2r += B2 * SUBPIXEL
+    return frags
+
+
+@kernel
+def _fill_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+                depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
+    """Fill every screen tile listed in tiles (k,) i4 into whole-frame buffers.
+
+    Tile id = ty * n_tx + tx covers sample columns [tx tile_w, (tx+1) tile_w)
+    and rows [ty tile_h, (ty+1) tile_h) of the W x H sample grid; its
+    triangles are bins[tile_start[id]:tile_start[id+1]], in submission order.
+    No two tiles share a sample, so tiles may be filled concurrently.  The
+    buffers are as in :func:`_fill_tile` (the whole frame).  Returns the
+    number of fragments generated.
+    """
+    frags = 0
+    for tt in range(tiles.shape[0]):
+        tile = tiles[tt]
+        row0 = (tile // n_tx) * tile_h
+        col0 = (tile % n_tx) * tile_w
+        frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, min(H, row0 + tile_h), col0,
+                            min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, depth, prim, vbuf,
+                            cnt, op, do_count, scratch, mrow, wrow)
+    return frags
+
+
+@kernel
+def _draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+                depth, prim, vbuf, op, scratch, mrow, wrow,
+                prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
+                aa, out, depth_out):
+    """Fill and shade the tiles listed in tiles, one tile's buffers at a time.
+
+    As :func:`_fill_tiles`, but depth, prim and vbuf are one tile's worth
+    (tile_h, tile_w), cleared before each tile and, once its triangles are
+    drawn, shaded and resolved at once into out (H/aa, W/aa, 3) u1 by
+    :func:`surfcli.kernels.shade._shade_resolve` with the program (prog ...
+    face_mat, as there); the depth of the sample at each pixel centre goes to
+    depth_out (H/aa, W/aa) f4 when aa is odd.  The sample buffers then stay in
+    cache and a frame needs no full-size ones; tile_w and tile_h must be
+    multiples of aa.  Returns the number of fragments generated.
+    """
+    frags = 0
+    no_count = np.zeros((1, 1), dtype=np.int32)
+    no_lines = np.zeros((1, 1), dtype=np.float32)
+    for tt in range(tiles.shape[0]):
+        tile = tiles[tt]
+        row0 = (tile // n_tx) * tile_h
+        row1 = min(H, row0 + tile_h)
+        col0 = (tile % n_tx) * tile_w
+        col1 = min(W, col0 + tile_w)
+        # the varying planes need no clearing: the shade stage reads them
+        # only where prim says a triangle was drawn
+        for jl in range(row1 - row0):
+            drow = depth[jl]
+            prow = prim[jl]
+            for il in range(col1 - col0):
+                drow[il] = np.inf
+                prow[il] = -1
+        frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
+                            bins, tri, sv, var_f, var_b, nd, depth, prim, vbuf, no_count, op, False,
+                            scratch, mrow, wrow)
+        ny = (row1 - row0) // aa
+        nx = (col1 - col0) // aa
+        _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
+                       mat_lv, face_mat, aa, out, row0 // aa, col0 // aa, ny, nx, 0, 0)
+        if aa % 2 == 1:
+            c = aa // 2
+            for jo in range(ny):
+                for io in range(nx):
+                    depth_out[row0 // aa + jo, col0 // aa + io] = depth[jo * aa + c, io * aa + c]
+    return frags

@@ -1,0 +1,66 @@
+"""The shading program and the fragment operations: plain constants shared by kernels and callers.
+
+A *program* tells the shade stage how to colour a sample (see
+:mod:`surfcli.kernels.shade`).  It is data, not code, so that the kernels
+stay monomorphic (cacheable and compiled ahead of time): an int64 array
+``prog`` of codes and varying-plane offsets (indices ``P_*``) and a float64
+array ``uni`` of uniforms (indices ``U_*``), next to the uniform arrays (the
+lights, per-face tables, the colour table, the texture pyramid and the
+materials).  :mod:`surfcli.pipeline` builds programs; this module only names
+their fields, so that callers need not import a kernel module (and with it
+Numba) to do so.
+"""
+
+# ---- fragment operations of the fill (what a covered sample does)
+OP_DEPTH = 0        # depth test, write depth only (a depth pass)
+OP_DRAW = 1         # depth test, write depth, primitive id and varyings (the z-buffer)
+OP_ALWAYS = 2       # no test, write everything (drawing order decides: the painter)
+OP_TEST = 3         # depth test, write primitive id and varyings, keep the depth (for blending)
+
+# ---- prog fields
+P_SHADE = 0         # how light is applied: SHADE_*
+P_BASE = 1          # where the base colour c0 comes from: BASE_*
+P_COLOR = 2         # varying plane of an RGB colour (vertex colours, or Gouraud's lit colours)
+P_NORMAL = 3        # varying planes of the eye-space normal (3), Phong
+P_POS = 4           # varying planes of the eye-space position (3), Phong
+P_LIGHT = 5         # varying planes of Gouraud's clamped D (3) and S (3)
+P_VALUE = 6         # varying plane of the colour-map value
+P_UV = 7            # varying planes of the texture coordinates (2)
+P_DUV = 8           # planes of their derivatives per sample: ds/dx, dt/dx, ds/dy, dt/dy
+P_FILTER = 9        # FILTER_*
+P_WRAP = 10         # WRAP_*
+P_ORTHO = 11        # 1: the eye vector is (0, 0, 1)
+P_LINES = 12        # 1: the line buffer holds line samples (drawn on top)
+P_FACE = 13         # 1: face tables are indexed by face (else one row per side)
+PROG_SIZE = 14
+
+SHADE_NONE = 0      # c0 as it is
+SHADE_VERTEX = 1    # Gouraud: colours (or D and S) interpolated from the vertices
+SHADE_FACE = 2      # flat: one lit colour (or D and S) per face and side
+SHADE_PIXEL = 3     # Phong: the model per sample from the interpolated normal
+
+BASE_LIT = 0        # the sample's colour is finished: Gouraud's interpolated colour (P_COLOR) or
+                    # the face table's colour (flat), or the constant side colour (SHADE_NONE)
+BASE_CONST = 1      # c0 = the side's colour (uni U_FRONT / U_BACK)
+BASE_VERTEX = 2     # c0 = the interpolated vertex colour (P_COLOR)
+BASE_MAP = 3        # c0 = the colour table's entry for the value (P_VALUE)
+BASE_TEXTURE = 4    # c0 = the face's material colour times its texture at (s, t) (P_UV)
+
+FILTER_NEAREST = 0
+FILTER_BILINEAR = 1
+FILTER_TRILINEAR = 2
+FILTERS = {"nearest": FILTER_NEAREST, "bilinear": FILTER_BILINEAR, "trilinear": FILTER_TRILINEAR}
+WRAP_REPEAT = 0
+WRAP_CLAMP = 1
+WRAPS = {"repeat": WRAP_REPEAT, "clamp": WRAP_CLAMP}
+
+# ---- uni fields
+U_KS = 0            # specular reflectance KS (0: none)
+U_SHININESS = 1     # Blinn-Phong exponent P
+U_CLIM = 2          # colour-map value range lo, hi (2)
+U_NAN = 4           # colour of faces whose value is undefined (3)
+U_FRONT = 7         # the outer side's constant colour (3)
+U_BACK = 10         # the inner side's (3)
+U_BG = 13           # the background (3)
+U_LINE = 16         # the line colour (3)
+UNI_SIZE = 19

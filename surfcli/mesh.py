@@ -7,7 +7,12 @@ A :class:`Mesh` holds world-space geometry as structure-of-arrays:
 * ``normals``   : (n, 3) float32 or None, unit vertex normals (outer side)
 * ``colors``    : (n, 4) uint8 or None, per-vertex RGBA from a file
 * ``back_colors``: (n, 4) uint8 or None, the inner side's (PLY files surfcli wrote)
-* ``uv``        : (n, 2) float32 or None, texture coordinates
+* ``uv``        : (n, 2) float32 or None, texture coordinates, OBJ/OpenGL
+  convention: (0, 0) is the image's bottom-left corner, v grows upwards
+* ``materials`` : tuple of :class:`surfcli.texture.Material` (colour factor and
+  texture), () when the source has none
+* ``face_material``: (m,) int32 or None, each face's index into ``materials``
+  (None exactly when there are no materials)
 * ``grid``      : (rows, cols) or None; set when the vertices are a row-major
   sample grid (function graphs and parametric surfaces), which later passes
   such as the painter's fixed loop order and parameter lines use.
@@ -44,6 +49,8 @@ class Mesh:
     name: str = ""
     extras: dict = field(default_factory=dict)
     back_colors: np.ndarray | None = None  # (n, 4) uint8, the inner side's (a PLY file surfcli wrote)
+    materials: tuple = ()                  # surfcli.texture.Material per material
+    face_material: np.ndarray | None = None  # (m,) int32 index into materials, None without materials
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -69,6 +76,23 @@ class Mesh:
             self.uv = np.ascontiguousarray(self.uv, dtype=np.float32)
             if self.uv.shape != (n, 2):
                 raise MeshError("uv must have shape (n, 2)")
+        self.materials = tuple(self.materials)
+        if self.materials:
+            from .texture import Material
+            if not all(isinstance(m, Material) for m in self.materials):
+                raise MeshError("materials must be surfcli.texture.Material objects")
+            if self.face_material is None:
+                raise MeshError("face_material is needed with materials: one index per face")
+        if self.face_material is not None:
+            if not self.materials:
+                raise MeshError("face_material without materials")
+            index = np.asarray(self.face_material)
+            if index.shape != (len(self.faces),) or (index.size and not np.issubdtype(index.dtype, np.integer)):
+                raise MeshError(f"face_material must have shape (m,) = ({len(self.faces)},) of integers, "
+                                f"got {index.dtype} {index.shape}")
+            if index.size and (index.min() < 0 or index.max() >= len(self.materials)):
+                raise MeshError(f"face_material must index materials (0..{len(self.materials) - 1})")
+            self.face_material = np.ascontiguousarray(index, dtype=np.int32)
 
     @property
     def n_vertices(self) -> int:

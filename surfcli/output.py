@@ -292,16 +292,20 @@ def write_json(path, obj, stage: Staged | None = None) -> None:
 # meshes
 
 def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None,
-               stage: Staged | None = None, back_colors: np.ndarray | None = None, lit: bool = False) -> None:
+               stage: Staged | None = None, back_colors: np.ndarray | None = None, lit: bool = False,
+               normals: np.ndarray | None = None, uv: np.ndarray | None = None) -> None:
     """Write a triangle mesh; the format follows the extension.
 
     vertices (n, 3) float64 world space; faces (m, 3) int, 0-based,
     counter-clockwise from the outer side; colors (n, 3) uint8 or None
     ((n, 4) is accepted, alpha is not written); back_colors (n, 3) uint8 or
-    None, the inner side's (PLY only); lit: the colours are already lit.
+    None, the inner side's (PLY only); lit: the colours are already lit;
+    normals (n, 3) float or None, the vertex normals (PLY only); uv (n, 2)
+    float or None, texture coordinates in the OBJ convention, v up (PLY only).
 
-    * .ply: binary little-endian, double x y z, uchar red green blue when
-      colors, uchar back_red back_green back_blue when back_colors
+    * .ply: binary little-endian, double x y z, float nx ny nz when normals,
+      uchar red green blue when colors, uchar back_red back_green back_blue
+      when back_colors, float s t when uv
     * .obj: ``v x y z [r g b]`` (colours as 0..1 floats) and 1-based ``f`` lines
     * .stl: binary, float32, facet normal (P2-P1)x(P3-P1)/|...| (colours dropped)
     * .tri: the seed's text triangle list, 1-based (colours dropped)
@@ -337,30 +341,48 @@ def write_mesh(path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray
         if b.ndim != 2 or b.shape[0] != len(v) or b.shape[1] not in (3, 4) or b.dtype != np.uint8:
             raise OutputError(f"{p}: back colors must be uint8 of shape (n, 3), got {b.dtype} {b.shape}")
         b = np.ascontiguousarray(b[:, :3])
+    nrm = _float_rows(p, "normals", normals, len(v), 3)
+    st = _float_rows(p, "uv", uv, len(v), 2)
     if ext == ".stl" and len(f) >= 2 ** 32:
         raise OutputError(f"{p}: too many triangles for a binary STL file")
     marks = [MARK_UP] + ([MARK_LIT] if lit and c is not None else [])
     if ext == ".ply":
-        _atomic_write(p, lambda out: _write_ply(out, v, f, c, b, marks), stage)
+        _atomic_write(p, lambda out: _write_ply(out, v, f, c, b, marks, nrm, st), stage)
         return
     writer = {".obj": _write_obj, ".stl": _write_stl, ".tri": _write_tri}[ext]
     _atomic_write(p, lambda out: writer(out, v, f, c, marks), stage)
 
 
 
+def _float_rows(p: Path, what: str, a, n: int, k: int) -> np.ndarray | None:
+    """(n, k) float32 rows of a per-vertex attribute, or None; OutputError for another shape."""
+    if a is None:
+        return None
+    arr = np.asarray(a)
+    if arr.shape != (n, k) or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise OutputError(f"{p}: {what} must be numbers of shape ({n}, {k}), got {arr.dtype} {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
 def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None, b: np.ndarray | None,
-               marks: list) -> None:
+               marks: list, nrm: np.ndarray | None = None, st: np.ndarray | None = None) -> None:
     header = ["ply", "format binary_little_endian 1.0", "comment written by surfcli",
               *(f"comment {mark}" for mark in marks),
               f"element vertex {len(v)}",
               "property double x", "property double y", "property double z"]
     fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
+    if nrm is not None:
+        header += ["property float nx", "property float ny", "property float nz"]
+        fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
     if c is not None:
         header += ["property uchar red", "property uchar green", "property uchar blue"]
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
     if b is not None:
         header += ["property uchar back_red", "property uchar back_green", "property uchar back_blue"]
         fields += [("back_red", "u1"), ("back_green", "u1"), ("back_blue", "u1")]
+    if st is not None:
+        header += ["property float s", "property float t"]
+        fields += [("s", "<f4"), ("t", "<f4")]
     header += [f"element face {len(f)}", "property list uchar int vertex_indices", "end_header"]
     out.write(("\n".join(header) + "\n").encode("ascii"))
 
@@ -370,6 +392,10 @@ def _write_ply(out: BinaryIO, v: np.ndarray, f: np.ndarray, c: np.ndarray | None
         vrec["red"], vrec["green"], vrec["blue"] = c[:, 0], c[:, 1], c[:, 2]
     if b is not None:
         vrec["back_red"], vrec["back_green"], vrec["back_blue"] = b[:, 0], b[:, 1], b[:, 2]
+    if nrm is not None:
+        vrec["nx"], vrec["ny"], vrec["nz"] = nrm[:, 0], nrm[:, 1], nrm[:, 2]
+    if st is not None:
+        vrec["s"], vrec["t"] = st[:, 0], st[:, 1]
     out.write(vrec.tobytes())
     frec = np.empty(len(f), dtype=np.dtype([("n", "u1"), ("i", "<i4", (3,))]))
     frec["n"] = 3

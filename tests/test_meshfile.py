@@ -148,8 +148,9 @@ def test_suzanne_normals_and_uv_from_file():
     expected_n = data[:, 3:6] / np.linalg.norm(data[:, 3:6], axis=1, keepdims=True)
     np.testing.assert_allclose(mesh.normals, expected_n, atol=1e-5)
     np.testing.assert_allclose(mesh.uv, data[:, 6:8], atol=1e-6)
-    # UV only, no texture file: trimesh's grey placeholder is not a texture
-    assert "texture" not in mesh.extras
+    # UV only, no texture file: trimesh's grey placeholder is not a material
+    assert mesh.materials == () and mesh.face_material is None
+    assert "texture_warnings" not in mesh.extras
 
 
 def test_no_normals_when_file_has_none_and_no_crease():
@@ -376,23 +377,66 @@ def test_cycloidal_vertex_colours():
     np.testing.assert_allclose(split.vertices[split.faces], points[mesh.faces], rtol=1e-6)
 
 
+def rgba(image) -> np.ndarray:
+    """(h, w, 4) uint8 of an imageio picture (RGB gets an opaque alpha)."""
+    a = np.asarray(image)
+    if a.shape[2] == 3:
+        a = np.concatenate([a, np.full(a.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    return a
+
+
+def corner_keys(vertices, faces, uv, digits=6) -> set:
+    """Each face as a frozenset of its corners' (position, uv), rounded: compares meshes whose
+    vertices were split, welded or renumbered."""
+    p = np.round(np.asarray(vertices, dtype=np.float64)[faces], digits)
+    t = np.round(np.asarray(uv, dtype=np.float64)[faces], digits)
+    return {frozenset((tuple(p[f, k]), tuple(t[f, k])) for k in range(3)) for f in range(len(faces))}
+
+
+def z_to_y(v) -> np.ndarray:
+    """The inverse of y_to_z: (x, y, z) -> (x, z, -y)."""
+    v = np.asarray(v, dtype=np.float64)
+    return np.column_stack([v[:, 0], v[:, 2], -v[:, 1]])
+
+
 def test_capsule_uv_and_texture():
     import imageio.v3 as iio
+    import trimesh
 
-    mesh = load_mesh(sample("capsule.obj"))
+    path = sample("capsule.obj")
+    mesh = load_mesh(path)
     assert mesh.uv is not None and mesh.uv.shape == (mesh.n_vertices, 2)
     assert mesh.uv.dtype == np.float32
     assert (mesh.uv >= -1e-6).all() and (mesh.uv <= 1 + 1e-6).all()
-    tex = mesh.extras["texture"]
-    np.testing.assert_array_equal(tex, iio.imread(sample("capsule0.jpg")))
+    assert len(mesh.materials) == 1
+    material = mesh.materials[0]
+    assert material.name == "material0"
+    assert material.color.tolist() == [1.0, 1.0, 1.0, 1.0]
+    assert material.texture.image.shape == (1024, 2048, 4)
+    np.testing.assert_array_equal(material.texture.image, rgba(iio.imread(path.parent / "capsule0.jpg")))
+    assert material.texture.source == str(path.parent / "capsule0.jpg")
+    assert mesh.face_material.dtype == np.int32 and mesh.face_material.shape == (mesh.n_faces,)
+    assert (mesh.face_material == 0).all()
+    assert "texture_warnings" not in mesh.extras
+    # the crease normals split vertices, and slivers at the poles are dropped: every face that is
+    # left still has, corner by corner, the position and texture coordinates the file gives it
+    geom = trimesh.load(str(path), process=False)
+    theirs = corner_keys(geom.vertices, geom.faces, geom.visual.uv)
+    ours = corner_keys(z_to_y(mesh.vertices), mesh.faces, mesh.uv)
+    assert mesh.n_faces > 0.95 * len(geom.faces)
+    assert ours <= theirs
 
 
 def test_fuze_texture_with_space_in_name():
     import imageio.v3 as iio
 
-    mesh = load_mesh(sample("fuze.obj"))
+    path = sample("fuze.obj")
+    mesh = load_mesh(path)
     assert mesh.uv is not None
-    np.testing.assert_array_equal(mesh.extras["texture"], iio.imread(sample("fuze uv.jpg")))
+    (material,) = mesh.materials
+    assert material.name == "a-super-duper-material"
+    np.testing.assert_array_equal(material.texture.image, rgba(iio.imread(path.parent / "fuze uv.jpg")))
+    assert material.texture.image.shape == (1024, 1024, 4)
 
 
 def test_duck_uv_and_texture():
@@ -403,9 +447,253 @@ def test_duck_uv_and_texture():
     geom = next(iter(scene.geometry.values()))
     mesh = load_mesh(path)
     np.testing.assert_allclose(mesh.uv, geom.visual.uv, atol=1e-6)
-    tex = mesh.extras["texture"]
-    assert tex.dtype == np.uint8 and tex.ndim == 3 and tex.shape[2] in (3, 4)
-    assert tex.shape[:2] == geom.visual.material.baseColorTexture.size[::-1]
+    (material,) = mesh.materials
+    pil = geom.visual.material.baseColorTexture
+    assert material.texture.image.shape == (pil.size[1], pil.size[0], 4) == (512, 512, 4)
+    np.testing.assert_array_equal(material.texture.image, np.asarray(pil.convert("RGBA")))
+    assert material.texture.source == "embedded"
+    assert material.color.tolist() == [1.0, 1.0, 1.0, 1.0]          # no baseColorFactor: glTF's default
+    assert material.name == "blinn3-fx"
+    assert (mesh.face_material == 0).all()
+
+
+# ---------------------------------------------------------------------------
+# materials and textures of generated files
+
+QUADS = """v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 2 0 0
+v 2 1 0
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vt 0.5 0.5
+"""
+
+
+def png(path, rgb, size):
+    from PIL import Image
+
+    Image.new("RGB", size, rgb).save(path)
+    return path
+
+
+def two_material_obj(folder, mtl_extra_a="", map_a="red.png", map_b="blue.png", uv=True) -> Path:
+    """Quad A over x in 0..1, quad B over x in 1..2 (after A in the file), each with its own texture."""
+    png(folder / "red.png", (255, 0, 0), (8, 4))
+    png(folder / "blue.png", (0, 0, 255), (2, 6))
+    (folder / "two.mtl").write_text(
+        "newmtl A\nKd 1 0.5 0.25\nd 0.5\n" + mtl_extra_a + (f"map_Kd {map_a}\n" if map_a else "")
+        + "newmtl B\nKd 0 1 0\n" + (f"map_Kd {map_b}\n" if map_b else ""))
+    faces = ("usemtl A\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\nusemtl B\nf 2/1 5/2 6/3\nf 2/5 6/3 3/4\n" if uv else
+             "usemtl A\nf 1 2 3\nf 1 3 4\nusemtl B\nf 2 5 6\nf 2 6 3\n")
+    path = folder / "two.obj"
+    path.write_text("mtllib two.mtl\n" + QUADS + faces)
+    return path
+
+
+def material_of_faces(mesh) -> list:
+    """The material name of each face, from where the face lies (A: x < 1, B: x > 1)."""
+    cx = mesh.vertices[mesh.faces][:, :, 0].mean(axis=1)
+    return ["A" if x < 1 else "B" for x in cx]
+
+
+def test_an_obj_with_two_materials_keeps_both_textures(tmp_path):
+    path = two_material_obj(tmp_path)
+    mesh = load_mesh(path, up="z")            # the file's own axes
+    assert mesh.n_faces == 4
+    assert sorted(m.name for m in mesh.materials) == ["A", "B"]
+    by_name = {m.name: m for m in mesh.materials}
+    assert [mesh.materials[k].name for k in mesh.face_material] == material_of_faces(mesh)
+    a, b = by_name["A"], by_name["B"]
+    assert a.texture.image.shape == (4, 8, 4) and (a.texture.image == [255, 0, 0, 255]).all()
+    assert b.texture.image.shape == (6, 2, 4) and (b.texture.image == [0, 0, 255, 255]).all()
+    assert a.color.tolist() == [1.0, 0.5, 0.25, 0.5]          # Kd, and d as alpha
+    assert b.color.tolist() == [0.0, 1.0, 0.0, 1.0]
+    assert a.texture.source == str(tmp_path / "red.png")
+    # texture coordinates per corner as the file gives them (the last face's corner 2/5 has its own)
+    expected = {
+        frozenset({((0, 0, 0), (0, 0)), ((1, 0, 0), (1, 0)), ((1, 1, 0), (1, 1))}),
+        frozenset({((0, 0, 0), (0, 0)), ((1, 1, 0), (1, 1)), ((0, 1, 0), (0, 1))}),
+        frozenset({((1, 0, 0), (0, 0)), ((2, 0, 0), (1, 0)), ((2, 1, 0), (1, 1))}),
+        frozenset({((1, 0, 0), (0.5, 0.5)), ((2, 1, 0), (1, 1)), ((1, 1, 0), (0, 1))}),
+    }
+    assert corner_keys(mesh.vertices, mesh.faces, mesh.uv) == expected
+    assert "texture_warnings" not in mesh.extras
+
+
+def test_texture_options_in_map_kd_are_skipped(tmp_path):
+    path = two_material_obj(tmp_path, map_a="-s 1 1 1 -clamp on -o 0 0 red.png")
+    mesh = load_mesh(path)
+    a = next(m for m in mesh.materials if m.name == "A")
+    assert a.texture is not None and a.texture.image.shape == (4, 8, 4)
+
+
+def test_a_missing_texture_is_a_warning_and_the_material_colour(tmp_path):
+    path = two_material_obj(tmp_path, map_a="nothere.png")
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: texture nothere.png is missing; drawing the material's colour"]
+    a = next(m for m in mesh.materials if m.name == "A")
+    b = next(m for m in mesh.materials if m.name == "B")
+    assert a.texture is None and a.color.tolist() == [1.0, 0.5, 0.25, 0.5]
+    assert b.texture is not None                                # the other part keeps its own
+    assert mesh.uv is not None and mesh.n_faces == 4
+
+
+def test_an_unreadable_texture_is_a_warning(tmp_path):
+    path = two_material_obj(tmp_path)
+    (tmp_path / "red.png").write_bytes(b"this is not a PNG")
+    mesh = load_mesh(path)
+    (warning,) = mesh.extras["texture_warnings"]
+    assert warning.startswith(f"{path}: texture red.png cannot be read as an image (")
+    assert warning.endswith("; drawing the material's colour") and "\n" not in warning
+    assert next(m for m in mesh.materials if m.name == "A").texture is None
+
+
+def test_a_texture_over_the_budget_is_refused_with_a_warning(tmp_path):
+    path = two_material_obj(tmp_path)
+    png(tmp_path / "blue.png", (0, 0, 255), (600, 400))
+    mesh = load_mesh(path, max_texture_bytes=1 << 20)
+    (warning,) = mesh.extras["texture_warnings"]
+    assert warning.startswith(f"{path}: texture blue.png is 600x400 pixels, which needs about ")
+    assert "over the memory budget of 1.0 MiB" in warning and "--max-memory" in warning
+    assert next(m for m in mesh.materials if m.name == "B").texture is None
+    assert next(m for m in mesh.materials if m.name == "A").texture is not None
+    assert load_mesh(path, max_texture_bytes=16 << 20).materials[0].texture is not None
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_a_texture_that_is_a_fifo_is_not_opened(tmp_path):
+    path = two_material_obj(tmp_path, map_a="pipe.png")
+    os.mkfifo(tmp_path / "pipe.png")
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: texture pipe.png is not a regular file; drawing the material's colour"]
+
+
+def test_textures_off_reads_no_image(tmp_path):
+    path = two_material_obj(tmp_path, map_b="nothere.png")
+    mesh = load_mesh(path, textures=False)
+    assert all(m.texture is None for m in mesh.materials) and len(mesh.materials) == 2
+    assert "texture_warnings" not in mesh.extras
+
+
+def test_material_colours_without_textures(tmp_path):
+    path = two_material_obj(tmp_path, map_a=None, map_b=None, uv=False)
+    mesh = load_mesh(path)
+    assert mesh.uv is None
+    colours = {m.name: m.color.tolist() for m in mesh.materials}
+    assert colours == {"A": [1.0, 0.5, 0.25, 0.5], "B": [0.0, 1.0, 0.0, 1.0]}
+    assert [mesh.materials[k].name for k in mesh.face_material] == material_of_faces(mesh)
+
+
+def test_a_texture_without_texture_coordinates_is_not_read(tmp_path):
+    path = two_material_obj(tmp_path, uv=False)
+    mesh = load_mesh(path)
+    assert mesh.uv is None and all(m.texture is None for m in mesh.materials)
+    assert sorted(mesh.extras["texture_warnings"]) == sorted(
+        f"{path}: texture {name} is not used: the faces of its material have no texture coordinates"
+        for name in ("red.png", "blue.png"))
+
+
+def test_files_without_materials_keep_no_materials(tmp_path):
+    (tmp_path / "plain.obj").write_text(QUADS + "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    (tmp_path / "plain.mtl").write_text("newmtl A\nKa 0.2 0.2 0.2\nNs 10\n")      # no colour, no texture
+    (tmp_path / "dull.obj").write_text("mtllib plain.mtl\n" + QUADS + "usemtl A\nf 1 2 3\nf 1 3 4\n")
+    for name in ("plain.obj", "dull.obj"):
+        mesh = load_mesh(tmp_path / name)
+        assert mesh.materials == () and mesh.face_material is None
+        assert "texture_warnings" not in mesh.extras
+    for name in ("bunny.ply", "torus.STL", "fandisk.obj", "cycloidal.ply"):
+        mesh = load_mesh(sample(name))
+        assert mesh.materials == () and mesh.face_material is None
+
+
+def test_a_missing_material_library_is_a_warning(tmp_path):
+    path = tmp_path / "lost.obj"
+    path.write_text("mtllib lost.mtl\n" + QUADS + "usemtl A\nf 1/1 2/2 3/3\n")
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: material library lost.mtl is missing; drawing it without its materials"]
+    assert mesh.materials == ()
+
+
+def gltf_with_textures(folder, images: list, factors: list) -> Path:
+    """A .gltf of len(images) triangles side by side, each a primitive with its own material whose
+    baseColorTexture is the file images[k] (None: no texture) and baseColorFactor factors[k]."""
+    import base64
+    import json
+
+    k = len(images)
+    positions = np.array([[2 * i, 0, 0, 2 * i + 1, 0, 0, 2 * i, 1, 0] for i in range(k)], dtype=np.float32)
+    uvs = np.array([[0, 1, 1, 1, 0, 0]] * k, dtype=np.float32)           # glTF's v runs downwards
+    indices = np.array([0, 1, 2], dtype=np.uint16).tobytes() + b"\0\0"
+    blob = indices + positions.tobytes() + uvs.tobytes()
+    views = [{"buffer": 0, "byteOffset": 0, "byteLength": 6}]
+    accessors = [{"bufferView": 0, "componentType": 5123, "count": 3, "type": "SCALAR"}]
+    for i in range(k):
+        views.append({"buffer": 0, "byteOffset": 8 + 36 * i, "byteLength": 36})
+        accessors.append({"bufferView": len(views) - 1, "componentType": 5126, "count": 3, "type": "VEC3",
+                          "min": positions[i].reshape(3, 3).min(0).tolist(),
+                          "max": positions[i].reshape(3, 3).max(0).tolist()})
+    for i in range(k):
+        views.append({"buffer": 0, "byteOffset": 8 + 36 * k + 24 * i, "byteLength": 24})
+        accessors.append({"bufferView": len(views) - 1, "componentType": 5126, "count": 3, "type": "VEC2"})
+    materials, textures, gl_images, primitives = [], [], [], []
+    for i, (image, factor) in enumerate(zip(images, factors)):
+        pbr = {"baseColorFactor": factor}
+        if image is not None:
+            gl_images.append({"uri": image})
+            textures.append({"source": len(gl_images) - 1})
+            pbr["baseColorTexture"] = {"index": len(textures) - 1}
+        materials.append({"name": f"m{i}", "pbrMetallicRoughness": pbr})
+        primitives.append({"attributes": {"POSITION": 1 + i, "TEXCOORD_0": 1 + k + i}, "indices": 0,
+                           "material": i})
+    doc = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+           "meshes": [{"primitives": primitives}], "materials": materials, "accessors": accessors,
+           "bufferViews": views, "buffers": [{"byteLength": len(blob),
+                                              "uri": "data:application/octet-stream;base64,"
+                                                     + base64.b64encode(blob).decode()}]}
+    if textures:
+        doc["textures"], doc["images"] = textures, gl_images
+    path = folder / "scene.gltf"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_a_gltf_with_two_textured_materials(tmp_path):
+    png(tmp_path / "red.png", (255, 0, 0), (8, 4))
+    png(tmp_path / "blue.png", (0, 0, 255), (2, 6))
+    path = gltf_with_textures(tmp_path, ["red.png", "blue.png"], [[1, 1, 1, 1], [0.2, 0.4, 0.6, 0.8]])
+    mesh = load_mesh(path, up="z")
+    assert mesh.n_faces == 2 and len(mesh.materials) == 2
+    cx = mesh.vertices[mesh.faces][:, :, 0].mean(axis=1)
+    names = [mesh.materials[k].name for k in mesh.face_material]
+    assert names == ["m0" if x < 1.5 else "m1" for x in cx]
+    by_name = {m.name: m for m in mesh.materials}
+    assert by_name["m0"].texture.image.shape == (4, 8, 4)
+    assert by_name["m1"].texture.image.shape == (6, 2, 4) and (by_name["m1"].texture.image[..., 2] == 255).all()
+    assert by_name["m1"].texture.source == str(tmp_path / "blue.png")
+    np.testing.assert_allclose(by_name["m1"].color, [0.2, 0.4, 0.6, 0.8], atol=0.5 / 255)
+    # trimesh turns glTF's downward v into OBJ's upward t: the corner at glTF uv (0, 0) reads (0, 1)
+    top = mesh.faces[0][np.argmax(mesh.vertices[mesh.faces[0], 1])]
+    assert mesh.uv[top].tolist() == [0.0, 1.0]
+    assert "texture_warnings" not in mesh.extras
+
+
+def test_a_gltf_with_a_missing_texture_warns(tmp_path):
+    png(tmp_path / "red.png", (255, 0, 0), (8, 4))
+    path = gltf_with_textures(tmp_path, ["red.png", "gone.png"], [[1, 1, 1, 1], [0.2, 0.4, 0.6, 1.0]])
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: texture gone.png is missing; drawing the material's colour"]
+    by_name = {m.name: m for m in mesh.materials}
+    assert by_name["m0"].texture is not None and by_name["m1"].texture is None
+    np.testing.assert_allclose(by_name["m1"].color, [0.2, 0.4, 0.6, 1.0], atol=0.5 / 255)
 
 
 def test_busted_stl_renders_what_is_valid():
@@ -837,3 +1125,71 @@ def test_crease_is_deterministic_and_handles_a_huge_fan():
     assert len(source) == k + 1
     assert (np.unique(new_faces[:, 0]) == [0]).all(), "the centre is welded into the first output vertex"
     np.testing.assert_allclose(normals, np.tile((0, 0, 1), (k + 1, 1)), atol=1e-6)
+
+
+def test_files_outside_the_mesh_folder_are_not_read(tmp_path):
+    inside = tmp_path / "model"
+    inside.mkdir()
+    png(tmp_path / "secret.png", (9, 9, 9), (4, 4))
+    (tmp_path / "secret.mtl").write_text("newmtl A\nKd 1 0 0\n")
+    path = two_material_obj(inside, map_a="../secret.png")
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: texture ../secret.png is outside the mesh file's folder; drawing the material's colour"]
+    assert next(m for m in mesh.materials if m.name == "A").texture is None
+    os.symlink(tmp_path / "secret.png", inside / "link.png")
+    mesh = load_mesh(two_material_obj(inside, map_a="link.png"))
+    assert "outside the mesh file's folder" in mesh.extras["texture_warnings"][0]
+    lost = inside / "lost.obj"
+    lost.write_text("mtllib ../secret.mtl\n" + QUADS + "usemtl A\nf 1/1 2/2 3/3\n")
+    mesh = load_mesh(lost)
+    assert mesh.materials == ()
+    assert mesh.extras["texture_warnings"] == [
+        f"{lost}: material library ../secret.mtl is outside the mesh file's folder; drawing it without its "
+        "materials"]
+    # a copy of the library inside, next to the file, is what a path from another machine finds
+    (inside / "secret.mtl").write_text("newmtl A\nKd 0 0 1\n")
+    abs_path = inside / "abs.obj"
+    abs_path.write_text("mtllib C:\\Users\\someone\\secret.mtl\n" + QUADS + "usemtl A\nf 1/1 2/2 3/3\n")
+    mesh = load_mesh(abs_path)
+    assert [m.color.tolist() for m in mesh.materials] == [[0.0, 0.0, 1.0, 1.0]]
+
+
+def test_a_ply_texture_file_comment(tmp_path, capfd):
+    rows = ["0 0 0 0 0", "1 0 0 1 0", "1 1 0 1 1", "0 1 0 0 1"]
+    header = ["ply", "format ascii 1.0", "comment TextureFile my tex.png", "element vertex 4",
+              "property float x", "property float y", "property float z", "property float s", "property float t",
+              "element face 2", "property list uchar int vertex_indices", "end_header"]
+    path = tmp_path / "textured.ply"
+    path.write_text("\n".join(header + rows + ["3 0 1 2", "3 0 2 3"]) + "\n")
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: texture my tex.png is missing; drawing the material's colour"]
+    assert [m.texture for m in mesh.materials] == [None]
+    png(tmp_path / "my tex.png", (0, 255, 0), (3, 5))
+    capfd.readouterr()
+    mesh = load_mesh(path)
+    (material,) = mesh.materials
+    assert material.texture.image.shape == (5, 3, 4) and (material.texture.image[..., 1] == 255).all()
+    assert (mesh.face_material == 0).all() and "texture_warnings" not in mesh.extras
+    np.testing.assert_array_equal(mesh.uv[mesh.faces[0]], [[0, 0], [1, 0], [1, 1]])
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_named_files_that_are_fifos_are_never_opened(tmp_path):
+    # opening a FIFO for reading would wait for a writer forever
+    os.mkfifo(tmp_path / "pipe.mtl")
+    path = tmp_path / "piped.obj"
+    path.write_text("mtllib pipe.mtl\n" + QUADS + "usemtl A\nf 1/1 2/2 3/3\n")
+    mesh = load_mesh(path)
+    assert mesh.extras["texture_warnings"] == [
+        f"{path}: material library pipe.mtl is not a regular file; drawing it without its materials"]
+    os.mkfifo(tmp_path / "pipe.bin")
+    gltf = gltf_with_textures(tmp_path, [None], [[1, 1, 1, 1]])
+    import json
+    doc = json.loads(gltf.read_text())
+    doc["buffers"][0]["uri"] = "pipe.bin"
+    gltf.write_text(json.dumps(doc))
+    with pytest.raises(MeshLoadError, match="scene.gltf"):
+        load_mesh(gltf)

@@ -218,6 +218,70 @@ def test_write_ply_round_trip(tmp_path):
     np.testing.assert_array_equal(m.faces, f)
 
 
+def read_ply_vertices(path) -> np.ndarray:
+    """The vertex records of a binary little-endian PLY file, parsed from its header by hand."""
+    data = Path(path).read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    types = {"double": "<f8", "float": "<f4", "uchar": "u1", "int": "<i4"}
+    fields, count = [], None
+    for line in data[:end].decode("ascii").splitlines():
+        words = line.split()
+        if words[:2] == ["element", "vertex"]:
+            count = int(words[2])
+        elif words[:1] == ["element"]:
+            break
+        elif words[:1] == ["property"] and count is not None:
+            fields.append((words[2], types[words[1]]))
+    return np.frombuffer(data, dtype=np.dtype(fields), count=count, offset=end)
+
+
+def test_write_ply_normals_and_texture_coordinates(tmp_path):
+    from surfcli.sources.meshfile import load_mesh
+
+    v, f, c = bumpy_grid()
+    v[0] = [7.0, 7.0, 7.0]                      # a vertex that no face uses: the reader drops it
+    f = f[(f != 0).all(axis=1)]
+    rng = np.random.default_rng(5)
+    normals = rng.normal(size=v.shape)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    uv = rng.uniform(-0.5, 1.5, (len(v), 2))
+    back = rng.integers(0, 256, (len(v), 3)).astype(np.uint8)
+    path = tmp_path / "full.ply"
+    write_mesh(path, v, f, c, back_colors=back, lit=True, normals=normals, uv=uv)
+    rec = read_ply_vertices(path)
+    assert rec.dtype.names == ("x", "y", "z", "nx", "ny", "nz", "red", "green", "blue",
+                               "back_red", "back_green", "back_blue", "s", "t")
+    assert rec.dtype["nx"] == np.float32 and rec.dtype["s"] == np.float32
+    np.testing.assert_array_equal(np.column_stack([rec["nx"], rec["ny"], rec["nz"]]), normals.astype(np.float32))
+    np.testing.assert_array_equal(np.column_stack([rec["s"], rec["t"]]), uv.astype(np.float32))
+    # surfcli's reader (through trimesh) gets everything back, in the file's vertex order
+    mesh = load_mesh(path)
+    np.testing.assert_array_equal(mesh.vertices, v[1:])
+    np.testing.assert_array_equal(mesh.faces, f - 1)
+    np.testing.assert_allclose(mesh.normals, normals[1:], atol=1e-6)
+    np.testing.assert_array_equal(mesh.uv, uv[1:].astype(np.float32))
+    np.testing.assert_array_equal(mesh.colors[:, :3], c[1:])
+    np.testing.assert_array_equal(mesh.back_colors[:, :3], back[1:])
+    assert mesh.extras["lit"] and mesh.extras["up"] == "z"
+    # only texture coordinates
+    write_mesh(tmp_path / "st.ply", v, f, uv=uv)
+    mesh = load_mesh(tmp_path / "st.ply")
+    np.testing.assert_array_equal(mesh.uv[mesh.faces], uv.astype(np.float32)[f])
+    assert mesh.materials == () and mesh.colors is None
+    # other formats take the arguments and do not store them
+    write_mesh(tmp_path / "m.obj", v, f, normals=normals, uv=uv)
+    assert b"vt" not in (tmp_path / "m.obj").read_bytes()
+
+
+@pytest.mark.parametrize("kw", [{"normals": np.zeros((3, 3))}, {"uv": np.zeros((30, 3))},
+                                {"uv": np.array([["a", "b"]] * 204)}])
+def test_write_ply_rejects_bad_normals_and_uv(tmp_path, kw):
+    v, f, _ = bumpy_grid()
+    with pytest.raises(OutputError, match="normals|uv"):
+        write_mesh(tmp_path / "bad.ply", v, f, **kw)
+    assert not (tmp_path / "bad.ply").exists()
+
+
 def test_write_obj_round_trip(tmp_path):
     import trimesh
 

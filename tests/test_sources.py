@@ -329,3 +329,51 @@ def test_parametric_outer_side_for_a_reversed_range():
     dots = np.einsum("ij,ij->i", unit(c[ok]), unit(centroids(m.vertices, m.faces)[ok]))
     assert dots.min() > 0.9
     assert np.einsum("ij,ij->i", m.vertex_normals().astype(float), unit(m.vertices)).min() > 0.99
+
+
+# ---------------------------------------------------------------------------
+# texture coordinates
+
+@pytest.mark.parametrize("x,y", [((-1.0, 2.0), (0.0, 1.5)), ((2.0, -1.0), (0.0, 1.5)), ((-1.0, 2.0), (1.5, 0.0))])
+def test_graph_texture_coordinates(x, y):
+    # s = (x - a) / (b - a), t = (y - c) / (d - c): the image's left edge at x = a, bottom at y = c
+    a, b = x
+    c, d = y
+    m = graph("x*y", x=x, y=y, grid=(5, 4))
+    assert m.uv.dtype == np.float32 and m.uv.shape == (20, 2)
+    px, py = m.vertices[:, 0], m.vertices[:, 1]
+    np.testing.assert_allclose(m.uv[:, 0], (px - a) / (b - a), atol=1e-7)
+    np.testing.assert_allclose(m.uv[:, 1], (py - c) / (d - c), atol=1e-7)
+    corners = {(float(px[i]), float(py[i])): tuple(m.uv[i].tolist()) for i in range(20)}
+    assert corners[(a, c)] == (0.0, 0.0)
+    assert corners[(b, c)] == (1.0, 0.0)
+    assert corners[(a, d)] == (0.0, 1.0)
+    assert corners[(b, d)] == (1.0, 1.0)
+
+
+def test_graph_with_holes_keeps_texture_coordinates_aligned():
+    m = graph("x^2 + y^2 < 1 ? 1/0 : x", x=(-3.0, 3.0), y=(-2.0, 2.0), grid=(13, 9))
+    assert m.n_faces < 2 * 12 * 8 and m.uv.shape == (m.n_vertices, 2)
+    used = np.unique(m.faces)
+    np.testing.assert_allclose(m.uv[used, 0], (m.vertices[used, 0] + 3.0) / 6.0, atol=1e-7)
+    np.testing.assert_allclose(m.uv[used, 1], (m.vertices[used, 1] + 2.0) / 4.0, atol=1e-7)
+
+
+@pytest.mark.parametrize("u,v", [((0.0, TAU), (-1.0, 1.0)), ((TAU, 0.0), (-1.0, 1.0))])
+def test_parametric_texture_coordinates(u, v):
+    # s = (u - u0) / (u1 - u0), t = (v - v0) / (v1 - v0); u and v are read back from a plane x = u, y = v
+    m = parametric("u", "v", "0*u", u=u, v=v, grid=(7, 5))
+    np.testing.assert_allclose(m.uv[:, 0], (m.vertices[:, 0] - u[0]) / (u[1] - u[0]), atol=1e-7)
+    np.testing.assert_allclose(m.uv[:, 1], (m.vertices[:, 1] - v[0]) / (v[1] - v[0]), atol=1e-7)
+    first, last = m.uv[0].tolist(), m.uv[-1].tolist()
+    assert first == [0.0, 0.0] and last == [1.0, 1.0]
+    assert m.vertices[0, 0] == u[0] and m.vertices[-1, 1] == v[1]
+
+
+def test_parametric_seam_vertices_keep_their_own_texture_coordinates():
+    # the torus's seam welds normals, not vertices: u = 0 and u = 2 pi stay apart in s
+    m = parametric(*TORUS, u=(0.0, TAU), v=(0.0, TAU), grid=(9, 7))
+    assert m.n_vertices == 63
+    row = m.uv.reshape(7, 9, 2)[3]
+    assert row[0, 0] == 0.0 and row[-1, 0] == 1.0
+    np.testing.assert_allclose(m.vertices.reshape(7, 9, 3)[3, 0], m.vertices.reshape(7, 9, 3)[3, -1], atol=1e-12)

@@ -88,6 +88,24 @@ def _axis(rng, count):
     return np.linspace(a, b, int(count))
 
 
+def grid_uv(rows: int, cols: int) -> np.ndarray:
+    """(rows * cols, 2) float32 texture coordinates of a row-major sample grid.
+
+    Vertex (r, c), at the c-th sample of the first range (a, b) and the r-th
+    of the second (c, d), gets s = (x_c - a) / (b - a) = c / (cols - 1) and
+    t = (y_r - c) / (d - c) = r / (rows - 1), computed from the indices so
+    that they are exact: the image's left edge lies at the first range's
+    start, its bottom at the second's (also when a range runs backwards:
+    then the image runs backwards too).
+    """
+    s = np.arange(cols) / max(cols - 1, 1)
+    t = np.arange(rows) / max(rows - 1, 1)
+    uv = np.empty((rows, cols, 2), dtype=np.float32)
+    uv[:, :, 0] = s[None, :]
+    uv[:, :, 1] = t[:, None]
+    return uv.reshape(-1, 2)
+
+
 def _finish(vertices, rows, cols, name, flip, weld=False) -> Mesh:
     # flip when exactly one parameter runs backwards: x_u x x_v (or +z) stays outside
     faces = drop_bad_faces(vertices, grid_faces(rows, cols, flip))
@@ -97,13 +115,16 @@ def _finish(vertices, rows, cols, name, flip, weld=False) -> Mesh:
         normals = shared_normals(vertices, faces)
     else:
         normals = averaged_vertex_normals(vertices, faces)
-    return Mesh(vertices, faces, normals=normals, grid=(rows, cols), name=name)
+    # every grid vertex is kept (holes drop faces only), so the grid's texture coordinates stay aligned
+    return Mesh(vertices, faces, normals=normals, uv=grid_uv(rows, cols), grid=(rows, cols), name=name)
 
 
 def graph(expr: str | Expression, x=DEFAULT_RANGE, y=DEFAULT_RANGE, grid=DEFAULT_GRID) -> Mesh:
     """The graph of z = expr(x, y) sampled on grid = (nx, ny) points.
 
-    Vertex (row r, column c) is (x_c, y_r, f(x_c, y_r)).
+    Vertex (row r, column c) is (x_c, y_r, f(x_c, y_r)); its texture
+    coordinates are s = (x_c - a) / (b - a), t = (y_r - c) / (d - c) for
+    x = (a, b), y = (c, d) (:func:`grid_uv`).
     """
     f = as_function(expr, ("x", "y"))
     nx, ny = grid
@@ -126,7 +147,9 @@ def parametric(xe: str | Expression, ye: str | Expression, ze: str | Expression,
                u=(0.0, 1.0), v=(0.0, 1.0), grid=DEFAULT_GRID) -> Mesh:
     """The surface (u, v) -> (xe, ye, ze) sampled on grid = (nu, nv) points.
 
-    Vertex (row r, column c) is at (u_c, v_r).  Coincident grid points (the
+    Vertex (row r, column c) is at (u_c, v_r), with texture coordinates
+    s = (u_c - u0) / (u1 - u0), t = (v_r - v0) / (v1 - v0) (:func:`grid_uv`).
+    Coincident grid points (the
     seam of a closed surface, a pole) share one averaged normal where their
     normals agree (:func:`surfcli.mesh.shared_normals`); the two sheets on the
     seam of a non-orientable surface (a Moebius strip) keep their own.

@@ -17,10 +17,17 @@ Conventions of the result:
   sharp edges kept (see :func:`surfcli.mesh.crease_normals`), for which
   vertices on sharp edges are copied, or None with ``crease=None``;
 * ``uv`` follows the OBJ/OpenGL convention trimesh uses for every format:
-  (0, 0) is the bottom-left corner of the texture image, v grows upwards
-  (texel row = (1 - v) * (h - 1));
-* ``extras["texture"]`` is the texture image as (h, w, 3 or 4) uint8 when one
-  was loaded; ``extras["up"]`` the up axis used ("y" or "z"),
+  (0, 0) is the bottom-left corner of the texture image, v grows upwards;
+* ``materials`` holds one :class:`surfcli.texture.Material` per material of
+  the file's parts (OBJ + MTL: ``Kd`` with ``d`` as alpha and ``map_Kd``;
+  glTF/GLB: ``baseColorFactor`` and ``baseColorTexture``; PLY: a
+  ``TextureFile`` comment), and ``face_material`` the index of each face's;
+  a file whose materials give no colour and no texture has ``materials=()``
+  and ``face_material=None``, as a file without materials;
+* ``extras["texture_warnings"]`` (only when there are any) lists, one line
+  each, the textures the file names that could not be used (missing,
+  unreadable, over the memory budget), whose parts are drawn with their
+  material's colour; ``extras["up"]`` is the up axis used ("y" or "z"),
   ``extras["dropped_faces"]`` how many faces were discarded as invalid.
 
 Every failure is a :class:`MeshLoadError` with a one-line message that starts
@@ -146,7 +153,8 @@ def surfcli_marks(head: bytes, ext: str) -> dict:
     return marks
 
 
-def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Mesh:
+def load_mesh(path, up: str = "auto", crease: float | str | None = "auto", *,
+              max_texture_bytes: int | None = None, textures: bool = True) -> Mesh:
     """Read a mesh file into a world-space, Z-up :class:`Mesh`.
 
     ``up`` is the file's up axis: "auto" (what a file surfcli wrote says of
@@ -160,7 +168,14 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
     (replacing the file's); None keeps the file's vertices and normals as
     they are and leaves a file without normals to the renderer's plain
     per-vertex average.
-    Raises :class:`MeshLoadError` for every problem with the file.
+    ``max_texture_bytes`` is the memory budget a texture may take with its
+    pyramid (:func:`surfcli.texture.texture_bytes`; None: the default
+    budget): a bigger one is refused from its header, before it is decoded,
+    with a warning.  ``textures=False`` reads no texture images (the
+    materials keep their colours).
+    Raises :class:`MeshLoadError` for every problem with the file; a texture
+    that cannot be used is not an error but a line in
+    ``extras["texture_warnings"]``.
     """
     name = str(path)
     p = Path(path)
@@ -202,10 +217,10 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
             if ext == ".tri":
-                parts = [_Part(*_read_tri(p, name))]
+                parts, materials = [_Part(*_read_tri(p, name))], None
             else:
-                parts = _trimesh_parts(p, ext, extras)
-            mesh_kwargs = _merge(parts, extras)
+                parts, materials = _trimesh_parts(p, name, ext, extras, head, max_texture_bytes, textures)
+            mesh_kwargs = _merge(parts, extras, materials)
     except MeshLoadError:
         raise
     except Exception as exc:  # trimesh / numpy / PIL failures of any kind
@@ -236,6 +251,8 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
         collapsed = collapsed_faces(mesh_kwargs["faces"], position)
         if collapsed.any() and not collapsed.all():     # slivers of float noise: no area once welded
             mesh_kwargs["faces"] = np.ascontiguousarray(mesh_kwargs["faces"][~collapsed])
+            if mesh_kwargs["face_material"] is not None:
+                mesh_kwargs["face_material"] = np.ascontiguousarray(mesh_kwargs["face_material"][~collapsed])
             extras["dropped_faces"] = extras.get("dropped_faces", 0) + int(collapsed.sum())
         source, mesh_kwargs["faces"], mesh_kwargs["normals"] = crease_normals(
             mesh_kwargs["vertices"], mesh_kwargs["faces"], crease, weld=plain, position=position)
@@ -248,6 +265,8 @@ def load_mesh(path, up: str = "auto", crease: float | str | None = "auto") -> Me
         extras["lit"] = True                  # a Gouraud render's colours: draw them as they are
     extras.pop("point_cloud", None)
     extras.pop("drop_reasons", None)
+    if not extras.get("texture_warnings"):
+        extras.pop("texture_warnings", None)
     return Mesh(name=p.name, extras=extras, **mesh_kwargs)
 
 
@@ -540,23 +559,37 @@ def _bulk_numbers(rows: list[str], expected: int, integer: bool) -> np.ndarray |
 class _Part:
     """One triangle set in world space (before merging)."""
 
-    def __init__(self, vertices, faces, normals=None, colors=None, uv=None,
-                 texture=None, transform=None):
+    def __init__(self, vertices, faces, normals=None, colors=None, uv=None, transform=None):
         self.vertices = vertices      # (n, 3) float64
         self.faces = faces            # (m, 3) int64, may hold bad indices
         self.normals = normals        # (n, 3) float64 or None, from the file
         self.colors = colors          # (n, 4) uint8 or None
         self.uv = uv                  # (n, 2) float or None
-        self.texture = texture        # PIL image or None
         self.transform = transform    # (4, 4) float64 or None
         self.back_colors = None       # (n, 4) uint8 or None: the inner side's (PLY back_red...)
+        self.material = None          # its material's key for the file's _Materials, or None
 
 
-def _trimesh_parts(p: Path, ext: str, extras: dict) -> list[_Part]:
+_PLY_FACE_TEXCOORD = re.compile(rb"(?m)^property\s+list\s+\S+\s+\S+\s+texcoord\s*$")
+
+
+def _trimesh_parts(p: Path, name: str, ext: str, extras: dict, head: bytes, max_texture_bytes, textures: bool):
+    """(parts, their _Materials) of a file trimesh reads."""
     import trimesh
 
+    options = {}
+    ply_texture = None
+    if ext == ".ply":
+        header = head[:max(head.find(b"end_header"), 0)]
+        if not _PLY_FACE_TEXCOORD.search(header):
+            # texture coordinates per vertex (s t, u v): keep the file's vertices as they are, so
+            # that per-vertex data that trimesh does not carry (colours beside uv) stays aligned
+            options["fix_texture"] = False
+        ply_texture = _ply_texture_file(header)
+        options["skip_materials"] = True          # surfcli reads the TextureFile itself
+    resolver = _asset_resolver(p, mtl_only=ext == ".obj")
     try:
-        loaded = trimesh.load(str(p), file_type=ext[1:], process=False)
+        loaded = trimesh.load(str(p), file_type=ext[1:], process=False, resolver=resolver, **options)
     except IndexError:
         if ext != ".obj":
             raise
@@ -569,8 +602,8 @@ def _trimesh_parts(p: Path, ext: str, extras: dict) -> list[_Part]:
         reasons = extras.setdefault("drop_reasons", {})
         key = "with vertex indices out of range"
         reasons[key] = reasons.get(key, 0) + dropped
-        loaded = trimesh.load(io.BytesIO(data), file_type="obj", process=False,
-                              resolver=trimesh.resolvers.FilePathResolver(str(p)))
+        resolver = _asset_resolver(p, mtl_only=True)
+        loaded = trimesh.load(io.BytesIO(data), file_type="obj", process=False, resolver=resolver)
 
     items = []                                    # (geometry, transform or None)
     if isinstance(loaded, trimesh.Scene):
@@ -583,17 +616,20 @@ def _trimesh_parts(p: Path, ext: str, extras: dict) -> list[_Part]:
     else:
         items.append((loaded, None))
 
+    materials = _Materials(p, name, ext, extras, resolver, max_texture_bytes, textures, ply_texture)
     parts = []
     for geom, transform in items:
         if isinstance(geom, trimesh.Trimesh):
             if len(geom.faces):
-                parts.append(_part_from_trimesh(geom, transform))
+                part = _part_from_trimesh(geom, transform, ext)
+                part.material = materials.key_of(geom)
+                parts.append(part)
         elif isinstance(geom, trimesh.PointCloud):
             extras["point_cloud"] = True
-    return parts
+    return parts, materials
 
 
-def _part_from_trimesh(geom, transform) -> _Part:
+def _part_from_trimesh(geom, transform, ext: str) -> _Part:
     # Whether the FILE had vertex normals: trimesh's loaders put them in the
     # cache; asking `.vertex_normals` first would compute and cache them.
     try:
@@ -610,7 +646,7 @@ def _part_from_trimesh(geom, transform) -> _Part:
         normals = np.asarray(geom.vertex_normals, dtype=np.float64)
         if normals.shape != (n, 3):
             normals = None
-    colors = uv = texture = None
+    colors = uv = None
     visual = geom.visual
     kind = getattr(visual, "kind", None)
     if kind == "vertex":
@@ -625,26 +661,42 @@ def _part_from_trimesh(geom, transform) -> _Part:
         u = getattr(visual, "uv", None)
         if u is not None and np.shape(u) == (n, 2):
             uv = np.asarray(u, dtype=np.float64)
-            texture = _material_image(getattr(visual, "material", None))
-    part = _Part(vertices, faces, normals, colors, uv, texture, transform)
-    if colors is not None and kind == "vertex":
-        part.back_colors = _ply_back_colors(geom, n)
+        if ext == ".ply":
+            # trimesh keeps texture coordinates or vertex colours, not both: the colours from the file
+            colors = _ply_colors(geom, n, ("red", "green", "blue", "alpha"))
+    part = _Part(vertices, faces, normals, colors, uv, transform)
+    if colors is not None and ext == ".ply":
+        part.back_colors = _ply_colors(geom, n, ("back_red", "back_green", "back_blue"))
     return part
 
 
-def _ply_back_colors(geom, n: int):
-    """(n, 4) uint8 from a PLY file's back_red, back_green, back_blue vertex properties, or None."""
+def _ply_texture_file(header: bytes) -> str | None:
+    """The image a PLY header names in a ``comment TextureFile NAME`` line (MeshLab's), or None."""
+    for raw in header.decode("utf-8", "replace").splitlines():
+        index = raw.lower().find("texturefile")
+        if raw.split()[:1] == ["comment"] and index >= 0:
+            return raw[index + len("texturefile"):].strip() or None
+    return None
+
+
+def _ply_colors(geom, n: int, keys: tuple):
+    """(n, 4) uint8 from a PLY file's integer vertex properties keys (red, green, blue[, alpha]),
+    or None when the file has not all of the first three."""
     try:
-        data = geom.metadata["_ply_raw"]["vertex"]["data"]
-        names = data.dtype.names or ()
+        data = geom.metadata["_ply_raw"]["vertex"]["data"]      # a record array (binary) or a dict (ASCII)
+        names = tuple(data.keys()) if isinstance(data, dict) else (data.dtype.names or ())
     except (AttributeError, KeyError, TypeError):
         return None
-    keys = ("back_red", "back_green", "back_blue")
-    if not all(k in names for k in keys) or len(data) != n:
+    if not all(k in names for k in keys[:3]):
         return None
     out = np.full((n, 4), 255, dtype=np.uint8)
     for ch, key in enumerate(keys):
-        column = np.asarray(data[key]).reshape(n)
+        if key not in names:
+            continue
+        column = np.asarray(data[key])
+        if column.size != n:
+            return None
+        column = column.reshape(n)
         if not np.issubdtype(column.dtype, np.integer):
             return None
         out[:, ch] = np.clip(column, 0, 255)
@@ -666,33 +718,384 @@ def _face_to_vertex_colors(n: int, faces: np.ndarray, face_colors: np.ndarray) -
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
-def _material_image(material):
-    """The base colour image of a trimesh material, or None (also for trimesh's placeholder)."""
-    if material is None:
-        return None
-    image = getattr(material, "baseColorTexture", None)
-    if image is None:
-        image = getattr(material, "image", None)
-    if image is None or not hasattr(image, "size") or not hasattr(image, "mode"):
-        return None
+# --------------------------------------------------------------------------
+# materials and textures
+
+MAX_MTL_BYTES = 64 << 20       # a material library bigger than this is not read
+
+
+def _file_problem(path: Path) -> str | None:
+    """Why a file named by a mesh file cannot be read ("is missing"...), or None."""
     try:
-        if tuple(image.size) == (2, 2):
-            # trimesh gives UV-only meshes a 2x2 single-colour placeholder
-            px = np.asarray(image)
-            if px.size and (px.reshape(4, -1) == px.reshape(4, -1)[0]).all():
-                return None
-    except Exception:
+        st = os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        return "is missing"
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or _one_line(exc)})"
+    if stat.S_ISDIR(st.st_mode):
+        return "is a folder"
+    if not stat.S_ISREG(st.st_mode):
+        return "is not a regular file"
+    return None
+
+
+def _asset_path(name: str, root: Path, folder: Path | None = None) -> tuple[Path | None, str | None]:
+    """(path, problem) of a file that a mesh file names: where it lies and why it cannot be read, if so.
+
+    Files are looked for under ``root`` (the mesh file's folder) only,
+    first relative to ``folder`` (a material library's own folder, inside
+    root), then to root, as trimesh does: the name as written, with
+    backslashes read as slashes, percent-decoded (glTF URIs), without a
+    leading slash, and its last component alone (a path from the exporter's
+    machine).  A name that resolves outside root (``../x``, ``/etc/x``, a
+    symbolic link out of it) is not read: when no candidate inside root
+    exists but one outside does, the problem is "is outside the mesh file's
+    folder", else "is missing".
+    """
+    from urllib.parse import unquote
+
+    root = Path(os.path.abspath(root)).resolve()
+    name = name.strip()
+    forward = name.replace("\\", "/")
+    names = []
+    for n in (name, forward, unquote(forward), forward.lstrip("/"), unquote(forward).lstrip("/"),
+              forward.rsplit("/", 1)[-1]):
+        if n and n not in names:
+            names.append(n)
+    first, outside = None, False
+    for base in ([folder] if folder is not None else []) + [root]:
+        for n in names:
+            try:
+                c = (Path(base) / n).resolve()
+            except (OSError, RuntimeError, ValueError):           # a symlink loop, a NUL byte
+                continue
+            if not c.is_relative_to(root):
+                outside = outside or os.path.lexists(c)
+                continue
+            if os.path.lexists(c):
+                return c, _file_problem(c)
+            first = first or c
+    if outside or first is None:
+        return None, "is outside the mesh file's folder" if outside else "is missing"
+    return first, "is missing"
+
+
+def _asset_resolver(p: Path, mtl_only: bool):
+    """A trimesh resolver for the files a mesh file names, inside its folder (see :func:`_asset_path`).
+
+    It reads regular files only (never a FIFO or a device) and records what
+    it was asked: ``served`` [(name, path, data)], ``failed`` {name: reason}.
+    With mtl_only (OBJ) it serves the first request, the material library
+    (up to MAX_MTL_BYTES), and refuses every later one, the textures, which
+    surfcli reads itself.
+    """
+    import trimesh
+
+    class _Assets(trimesh.resolvers.Resolver):
+        def __init__(self):
+            self.parent = str(Path(os.path.abspath(p)).parent)
+            self.file_path, self.file_name = str(p), p.name
+            self.served, self.failed, self.asked = [], {}, 0
+
+        def get(self, key):
+            key = str(key)
+            self.asked += 1
+            if mtl_only and self.asked > 1:
+                raise FileNotFoundError(key)
+            path, problem = _asset_path(key, Path(self.parent))
+            if problem is None and mtl_only and os.path.getsize(path) > MAX_MTL_BYTES:
+                problem = f"is over {MAX_MTL_BYTES >> 20} MiB, too large for a material library"
+            if problem is not None:
+                self.failed[key] = problem
+                raise FileNotFoundError(f"{key} {problem}")
+            data = path.read_bytes()
+            self.served.append((key, path, data))
+            return data
+
+        def write(self, name, data):
+            raise OSError("read-only")
+
+        def namespaced(self, namespace):
+            return self
+
+        def keys(self):
+            return iter(())
+
+    return _Assets()
+
+
+_MAP_OPTIONS = types.MappingProxyType({      # MTL texture options and how many arguments they take (at most)
+    "-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1, "-imfchan": 1,
+    "-mm": 2, "-o": 3, "-s": 3, "-t": 3, "-texres": 1, "-type": 1,
+})
+
+
+def _map_file_name(rest: str) -> str:
+    """The file name of an MTL ``map_Kd`` statement's arguments: options such as ``-s 1 1 1`` left out,
+    spaces inside the name kept."""
+    rest = rest.strip()
+    while rest.startswith("-"):
+        head = rest.split(None, 1)
+        option = head[0].lower()
+        if option not in _MAP_OPTIONS:
+            break
+        rest = head[1] if len(head) > 1 else ""
+        for k in range(_MAP_OPTIONS[option]):
+            head = rest.split(None, 1)
+            if not head or (k > 0 and option in ("-o", "-s", "-t") and not _is_number(head[0])):
+                break
+            rest = head[1] if len(head) > 1 else ""
+    return rest.strip()
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _mtl_numbers(values: list[str]) -> list[float] | None:
+    try:
+        return [float(v) for v in values]
+    except ValueError:
         return None
-    return image
 
 
-def _texture_array(image) -> np.ndarray:
-    """(h, w, 3 or 4) uint8 from a PIL image."""
-    mode = image.mode
-    if mode not in ("RGB", "RGBA"):
-        alpha = "A" in mode or "transparency" in getattr(image, "info", {})
-        image = image.convert("RGBA" if alpha else "RGB")
-    return np.ascontiguousarray(np.asarray(image, dtype=np.uint8))
+def _parse_mtl(text: str) -> dict:
+    """{name: {"kd": [r, g, b] or None, "d": float or None, "map_kd": str or None}} of an MTL file.
+
+    Names are read as trimesh reads them (the words after ``newmtl`` joined
+    by single spaces), so that they match the names of its materials; a
+    later ``newmtl`` of the same name replaces an earlier one, as in trimesh.
+    """
+    materials = {}
+    current = None
+    for line in text.splitlines():
+        words = line.strip().split()
+        if len(words) <= 1:
+            continue
+        key = words[0].lower()
+        if key == "newmtl":
+            current = {"kd": None, "d": None, "map_kd": None}
+            materials[" ".join(words[1:])] = current
+        elif current is None:
+            continue
+        elif key == "kd":
+            values = _mtl_numbers(words[1:4])
+            if values:
+                current["kd"] = values * 3 if len(values) == 1 else (values + [values[-1]] * 2)[:3]
+        elif key == "d":
+            values = _mtl_numbers(words[-1:])        # "d 0.5", "d -halo 0.5"
+            if values:
+                current["d"] = values[0]
+        elif key == "map_kd":
+            start = line.lower().index("map_kd") + 6
+            current["map_kd"] = _map_file_name(line[start:]) or None
+    return materials
+
+
+def _gltf_header(p: Path, ext: str) -> dict:
+    """The JSON of a glTF file (the first chunk of a GLB), or {} if it cannot be read."""
+    import json
+
+    try:
+        if ext == ".gltf":
+            return json.loads(p.read_bytes())
+        with open(p, "rb") as f:
+            head = f.read(20)
+            length, kind = struct.unpack_from("<I4s", head, 12)
+            if kind != b"JSON" or length > os.path.getsize(p):
+                return {}
+            header = json.loads(f.read(length))
+        return header if isinstance(header, dict) else {}
+    except Exception:
+        return {}
+
+
+class _Materials:
+    """The materials of one file: which one each part has (a key), and the surfcli
+    :class:`~surfcli.texture.Material` made once for each, its texture read then."""
+
+    def __init__(self, p: Path, name: str, ext: str, extras: dict, resolver, max_texture_bytes, textures: bool,
+                 ply_texture: str | None = None):
+        self.p, self.name, self.ext, self.extras = p, name, ext, extras
+        self.resolver = resolver
+        self.max_bytes, self.textures = max_texture_bytes, bool(textures)
+        self.sources = {}                  # key -> the trimesh material
+        self.mtl, self.mtl_folder = {}, None
+        self._header = None
+        self.ply_texture = ply_texture
+        if ext == ".obj":
+            if resolver.served:
+                import trimesh
+
+                mtl_name, mtl_path, data = resolver.served[0]
+                self.mtl = _parse_mtl(trimesh.util.decode_text(data))
+                self.mtl_folder = mtl_path.parent
+            for mtl_name, problem in resolver.failed.items():
+                if mtl_name.strip():
+                    self.warn(f"material library {mtl_name.strip()} {problem}; drawing it without its materials")
+
+    def warn(self, text: str) -> None:
+        warnings_list = self.extras.setdefault("texture_warnings", [])
+        line = f"{self.name}: {text}"
+        if line not in warnings_list:
+            warnings_list.append(line)
+
+    def warn_texture(self, exc) -> None:
+        self.warn(f"texture {exc.name} {exc.reason}; drawing the material's colour"
+                  + (f" ({exc.hint})" if exc.hint else ""))
+
+    def key_of(self, geom):
+        """A hashable key for the material of a trimesh geometry, or None when it has none from the file."""
+        import trimesh
+
+        if self.ext == ".ply":
+            return ("ply", self.ply_texture) if self.ply_texture else None
+        material = getattr(geom.visual, "material", None)
+        if material is None:
+            return None
+        if self.ext == ".obj":
+            name = getattr(material, "name", None)
+            return ("mtl", name) if isinstance(name, str) and name in self.mtl else None
+        if not isinstance(material, trimesh.visual.material.PBRMaterial):
+            return None
+        key = ("pbr", id(material))
+        self.sources[key] = material
+        return key
+
+    def resolve(self, parts: list) -> tuple[list, bool]:
+        """([Material per part], whether any gives a colour or a texture)."""
+        from ..texture import Material
+
+        with_uv = {}
+        for part in parts:
+            if part.material is not None:
+                with_uv[part.material] = with_uv.get(part.material, False) or part.uv is not None
+        made, any_info = {}, False
+        for key, has_uv in with_uv.items():
+            made[key], info = self._make(key, has_uv)
+            any_info |= info
+        if self.ext in (".gltf", ".glb") and self.textures:
+            # external images that could not be read and that no material above named by its name
+            from urllib.parse import unquote
+
+            for uri, problem in self.resolver.failed.items():
+                label = unquote(uri.strip())
+                if not any(f": texture {label} " in line for line in self.extras.get("texture_warnings", ())):
+                    self.warn(f"texture {label} {problem}; drawing the material's colour")
+        plain = Material("")
+        return [plain if part.material is None else made[part.material] for part in parts], any_info
+
+    def _load(self, label: str, has_uv: bool, load):
+        """The Texture that load() returns, or None with a warning."""
+        from ..texture import TextureError
+
+        if not has_uv:
+            self.warn(f"texture {label} is not used: the faces of its material have no texture coordinates")
+            return None
+        try:
+            return load()
+        except TextureError as exc:
+            self.warn_texture(exc)
+        except Exception as exc:        # Pillow failing to decode an image trimesh opened
+            self.warn_texture(TextureError(label, f"cannot be read as an image ({_one_line(exc)})"))
+        return None
+
+    def _texture_file(self, file_name: str, has_uv: bool, folder):
+        """The Texture of an image file the mesh file names (relative to folder, or to the mesh file's), or None."""
+        from ..texture import load_image
+
+        path, problem = _asset_path(file_name, self.p.parent, folder)
+        if path is None:
+            self.warn(f"texture {file_name} {problem}; drawing the material's colour")
+            return None
+        return self._load(file_name, has_uv, lambda: load_image(path, self.max_bytes, name=file_name))
+
+    def _make(self, key, has_uv: bool):
+        """(Material, whether it gives a colour or a texture) for a key."""
+        from ..texture import Material, from_pil
+
+        kind = key[0]
+        if kind == "mtl":
+            entry = self.mtl[key[1]]
+            kd = entry["kd"] if entry["kd"] is not None else [1.0, 1.0, 1.0]
+            d = entry["d"] if entry["d"] is not None else 1.0
+            color = np.clip(np.nan_to_num(np.array(kd + [d], dtype=np.float64), nan=1.0), 0.0, 1.0)
+            texture = None
+            file_name = entry["map_kd"]
+            if file_name is not None and self.textures:
+                texture = self._texture_file(file_name, has_uv, self.mtl_folder)
+            info = entry["kd"] is not None or entry["d"] is not None or file_name is not None
+            return Material(key[1], color, texture), info
+        if kind == "ply":                           # a TextureFile comment: a white material with it
+            texture = None
+            if self.textures:
+                texture = self._texture_file(key[1], has_uv, None)
+            return Material("", (1.0, 1.0, 1.0, 1.0), texture), True
+        material = self.sources[key]
+        # glTF: baseColorFactor (trimesh keeps it as uint8) and baseColorTexture
+        name = getattr(material, "name", None)
+        factor = getattr(material, "baseColorFactor", None)
+        color = (1.0, 1.0, 1.0, 1.0)
+        if factor is not None:
+            f = np.asarray(factor, dtype=np.float64).reshape(-1)
+            f = f / 255.0 if np.issubdtype(np.asarray(factor).dtype, np.integer) else f
+            if f.shape == (3,):
+                f = np.append(f, 1.0)
+            if f.shape == (4,):
+                color = np.clip(np.nan_to_num(f, nan=1.0), 0.0, 1.0)
+        image = getattr(material, "baseColorTexture", None)
+        images = self._gltf_images(name)
+        texture = None
+        if self.textures:
+            if image is not None:
+                label, source = images[0][:2] if images else (f"of material {name!r}", "embedded")
+                texture = self._load(label, has_uv, lambda: from_pil(image, label, self.max_bytes, source))
+            else:
+                for label, source, uri, ktx2 in images:
+                    if ktx2:
+                        problem = "is a KTX2 image, which surfcli cannot read"
+                    else:
+                        problem = self.resolver.failed.get(uri, "cannot be read as an image") if uri else \
+                            "cannot be read as an image"
+                    self.warn(f"texture {label} {problem}; drawing the material's colour")
+        return Material(name or "", color, texture), factor is not None or image is not None or bool(images)
+
+    def _gltf_images(self, material_name) -> list:
+        """[(label, source, uri or None, is KTX2)] of the base colour images of the file's materials of this name."""
+        if self._header is None:
+            self._header = _gltf_header(self.p, self.ext)
+        header = self._header
+        out = []
+        try:
+            for mat in header.get("materials", []):
+                if mat.get("name") != material_name:
+                    continue
+                ref = (mat.get("pbrMetallicRoughness") or {}).get("baseColorTexture")
+                if not isinstance(ref, dict) or "index" not in ref:
+                    continue
+                texture = header["textures"][ref["index"]]
+                index = texture.get("source")
+                for ext_data in (texture.get("extensions") or {}).values():     # webp, basisu...
+                    if isinstance(ext_data, dict) and "source" in ext_data:
+                        index = ext_data["source"]
+                image = header["images"][index]
+                uri = image.get("uri")
+                ktx2 = image.get("mimeType") == "image/ktx2" or (isinstance(uri, str) and uri.lower().endswith(".ktx2"))
+                if isinstance(uri, str) and not uri.startswith("data:"):
+                    from urllib.parse import unquote
+                    where = _asset_path(uri, self.p.parent)[0]
+                    entry = (unquote(uri), str(where) if where is not None else "embedded", uri, ktx2)
+                else:
+                    entry = (f"#{index} (embedded)", "embedded", None, ktx2)
+                if entry not in out:
+                    out.append(entry)
+        except (KeyError, IndexError, TypeError, AttributeError):
+            pass
+        return out
 
 
 def _obj_without_bad_faces(data: bytes) -> tuple[bytes, int]:
@@ -823,14 +1226,16 @@ def _averaged(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return averaged_vertex_normals(vertices, faces).astype(np.float64)
 
 
-def _merge(parts: list[_Part], extras: dict) -> dict:
-    """Keyword arguments for Mesh (vertices, faces, normals, colors, uv) from all parts."""
+def _merge(parts: list[_Part], extras: dict, materials: "_Materials | None" = None) -> dict:
+    """Keyword arguments for Mesh (vertices, faces, normals, colors, uv, back_colors, materials,
+    face_material) from all parts."""
     for part in parts:
         _clean_part(part, extras)
     parts = [part for part in parts if len(part.faces)]
     if not parts:
         return {"vertices": np.zeros((0, 3)), "faces": np.zeros((0, 3), np.int32),
-                "normals": None, "colors": None, "uv": None, "back_colors": None}
+                "normals": None, "colors": None, "uv": None, "back_colors": None,
+                "materials": (), "face_material": None}
 
     offsets = np.cumsum([0] + [len(part.vertices) for part in parts[:-1]])
     vertices = np.concatenate([part.vertices for part in parts])
@@ -852,18 +1257,25 @@ def _merge(parts: list[_Part], extras: dict) -> dict:
         if all(part.back_colors is not None for part in parts):
             back_colors = np.concatenate([part.back_colors for part in parts])
 
+    # materials: one per distinct material of the parts, when any gives a colour or a texture
+    unique, face_material = (), None
+    if materials is not None:
+        per_part, any_info = materials.resolve(parts)
+        if any_info:
+            index: dict = {}
+            for material in per_part:
+                index.setdefault(id(material), (len(index), material))
+            unique = tuple(material for _, material in index.values())
+            face_material = np.concatenate([np.full(len(part.faces), index[id(material)][0], dtype=np.int32)
+                                            for part, material in zip(parts, per_part)])
+
     uv = None
     if all(part.uv is not None for part in parts):
         uv = np.concatenate([part.uv for part in parts]).astype(np.float32)
-        images = {id(part.texture): part.texture for part in parts if part.texture is not None}
-        if len(images) == 1 and all(part.texture is not None for part in parts):
-            image = next(iter(images.values()))
-            try:
-                extras["texture"] = _texture_array(image)
-            except Exception as exc:       # a broken image must not block the geometry
-                extras["texture_error"] = _one_line(exc)
-        elif len(images) > 1:
-            extras["texture_error"] = "several textures in one file are not supported"
+    elif any(part.uv is not None for part in parts) and any(m.texture is not None for m in unique):
+        # parts without texture coordinates read (0, 0), as OpenGL's default attribute value
+        uv = np.concatenate([np.zeros((len(part.vertices), 2)) if part.uv is None else part.uv
+                             for part in parts]).astype(np.float32)
 
     return {"vertices": vertices, "faces": faces, "normals": normals, "colors": colors, "uv": uv,
-            "back_colors": back_colors}
+            "back_colors": back_colors, "materials": unique, "face_material": face_material}

@@ -9,9 +9,15 @@ Every render option of :class:`~surfcli.render.RenderSettings` is accepted as
 a keyword (``size``, ``shade``, ``aa``, ``azimuth``, ``elevation``, ``fov``,
 ``ortho``, ``zoom``, ``camera``, ``lights``, ``color``, ``back_color``,
 ``background``, ``cull``, ``hidden``, ``style``, ``lines``, ``line_color``,
-``line_width``, ``hide_lines``, ``fill``, ``depth_cue``, ``threads``, ``max_memory``).  Colours may be given as
-text (``"steelblue"``, ``"#4682b4"``) or RGB triples in [0, 1]; lights as
-:class:`~surfcli.shading.Light` objects or ``--light`` text.
+``line_width``, ``hide_lines``, ``fill``, ``depth_cue``, ``threads``, ``max_memory``,
+``specular``, ``shininess``, ``colormap``, ``clim``, ``nan_color``, ``texture``,
+``texture_filter``, ``texture_wrap``).  Colours may be given as text
+(``"steelblue"``, ``"#4682b4"``) or RGB triples in [0, 1]; lights as
+:class:`~surfcli.shading.Light` objects or ``--light`` text; a texture as an
+image path, a :class:`~surfcli.texture.Texture` or ``"none"``.  The sources
+also take ``color_by``: the value the colour map shows, an expression of the
+source's variables (x, y, z for plot and mesh files; u, v, x, y, z for param)
+or a Python function of them.
 """
 
 from __future__ import annotations
@@ -56,6 +62,11 @@ def settings_from(**options) -> RenderSettings:
         if value is None:
             continue
         values[name] = _coercers()[name](name, value)
+    if isinstance(values.get("texture"), Path):
+        values["texture"] = _load_texture(values["texture"], values.get("max_memory"))
+    texture = values.get("texture")
+    if values.get("colormap") is not None and texture is not None and not isinstance(texture, str):
+        raise ValueError("colormap and texture both give the surface its colour; choose one")
     camera = values.get("camera")
     if camera is not None:
         clash = [name for name in CAMERA_OPTIONS if name in values]
@@ -184,6 +195,55 @@ def _bytes(name, value):
     return n
 
 
+def _unit_interval(name, value):
+    x = _number()(name, value)
+    if not 0.0 <= x <= 1.0:
+        raise ValueError(f"{name} must be between 0 and 1, got {value!r}")
+    return x
+
+
+def _shininess(name, value):
+    from .render import MAX_SHININESS
+    x = _number()(name, value)
+    if not 1.0 <= x <= MAX_SHININESS:
+        raise ValueError(f"{name} must be between 1 and {MAX_SHININESS:g}, got {value!r}")
+    return x
+
+
+def _colormap(name, value):
+    from .colormaps import table
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a colour map name such as 'viridis', got {value!r}")
+    table(value)                                      # unknown: the error lists the maps
+    return value
+
+
+def _clim(name, value):
+    from .colormaps import parse_clim
+    try:
+        return parse_clim(value)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {exc}") from None
+
+
+def _texture(name, value):
+    """"none", a Texture, or a path (loaded by settings_from, within the memory budget)."""
+    from .texture import Texture
+    if isinstance(value, str) and value.strip().lower() == "none":
+        return "none"
+    if isinstance(value, Texture):
+        return value
+    if isinstance(value, (str, Path)):
+        return Path(value)
+    raise ValueError(f"{name} must be an image path, a Texture or 'none', got {type(value).__name__}")
+
+
+def _load_texture(path: Path, max_memory):
+    from .render import RenderSettings, memory_budget
+    from .texture import load_image
+    return load_image(path, memory_budget(RenderSettings(max_memory=max_memory)))
+
+
 @functools.cache
 def _coercers() -> MappingProxyType:
     """Option name -> coerce(name, value): one checker per RenderSettings field."""
@@ -200,6 +260,9 @@ def _coercers() -> MappingProxyType:
         "lines": _pair(0, "(M, N) or 'MxN' such as '10x10'"), "line_color": _color,
         "line_width": _number(0), "hide_lines": _flag, "fill": _color, "depth_cue": _number(),
         "threads": _whole_number(1, MAX_THREADS), "max_memory": _bytes,
+        "specular": _unit_interval, "shininess": _shininess, "colormap": _colormap, "clim": _clim,
+        "nan_color": _color, "texture": _texture, "texture_filter": _choice("nearest", "bilinear", "trilinear"),
+        "texture_wrap": _choice("repeat", "clamp"),
     })
 
 
@@ -259,7 +322,7 @@ def _check_axis(name: str, rng: tuple[float, float], count: int) -> None:
 
 # bytes per grid sample while a source tessellates (measured peaks plus headroom), not
 # counting the expression's own temporaries (8 bytes per sample and live array)
-_BUILD_BYTES = {"graph": 128, "param": 256}
+_BUILD_BYTES = {"graph": 136, "param": 264}          # (with 8 bytes of texture coordinates)
 
 
 def estimate_grid_bytes(kind: str, grid, exprs=()) -> int:
@@ -377,13 +440,46 @@ def check_param(x, y, z, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), settings: 
     return fns, ru, rv, (nu, nv)
 
 
-def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), **options) -> Frame:
+PLOT_VALUES = ("x", "y", "z")
+PARAM_VALUES = ("u", "v", "x", "y", "z")
+MESH_VALUES = ("x", "y", "z")
+
+
+def _color_by(color_by, variables, settings: RenderSettings):
+    """(the compiled colour-by function or None, settings with a colour map when the value is chosen)."""
+    if color_by is None:
+        return None, settings
+    f = _compiled(color_by, variables)
+    if settings.colormap is None:
+        from dataclasses import replace
+        settings = replace(settings, colormap="viridis")
+    return f, settings
+
+
+def _set_values(mesh: Mesh, f, arrays: dict) -> None:
+    """mesh.extras["color_values"] = f(**arrays), one value per vertex (NaN where undefined)."""
+    if f is None:
+        return
+    with np.errstate(all="ignore"):
+        values = np.asarray(f(**arrays), dtype=np.float64)
+    mesh.extras["color_values"] = np.ascontiguousarray(np.broadcast_to(values, (mesh.n_vertices,)))
+
+
+def _xyz(mesh: Mesh) -> dict:
+    return {"x": mesh.vertices[:, 0], "y": mesh.vertices[:, 1], "z": mesh.vertices[:, 2]}
+
+
+def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), color_by=None, **options) -> Frame:
     """Render the graph of z = expr(x, y) over x = (a, b), y = (c, d) on grid = (nx, ny) samples.
 
-    Everything is validated, and the memory budget checked, before the grid is built.
+    color_by: the colour map's value, an expression of x, y and z (default z
+    when a colour map is given; giving it picks viridis unless ``colormap``
+    says otherwise).  Everything is validated, and the memory budget checked,
+    before the grid is built.
     """
     from .sources.function import graph
     settings = settings_from(**options)
+    cf, settings = _color_by(color_by, PLOT_VALUES, settings)
     f, rx, ry, (nx, ny) = check_plot(expr, x, y, grid, settings)
     jit = _warm()
     t = time.perf_counter()
@@ -393,16 +489,22 @@ def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), **options) ->
         xs, ys = np.linspace(rx[0], rx[1], nx)[None, :], np.linspace(ry[0], ry[1], ny)[:, None]
         z = f(x=xs, y=ys)
         raise _nothing_to_draw([np.broadcast_to(xs, z.shape), np.broadcast_to(ys, z.shape), z]) from None
+    _set_values(mesh, cf, _xyz(mesh))
     if settings.style.endswith("lines"):
         from .sources.function import graph_lines
         mesh.extras["lines"] = graph_lines(f, rx, ry, settings.lines, (nx, ny))
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
-def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), **options) -> Frame:
-    """Render the parametric surface (u, v) -> (x, y, z) over u = (a, b), v = (c, d)."""
+def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), color_by=None,
+          **options) -> Frame:
+    """Render the parametric surface (u, v) -> (x, y, z) over u = (a, b), v = (c, d).
+
+    color_by: the colour map's value, an expression of u, v, x, y and z (see :func:`plot`).
+    """
     from .sources.function import parametric
     settings = settings_from(**options)
+    cf, settings = _color_by(color_by, PARAM_VALUES, settings)
     fns, ru, rv, (nu, nv) = check_param(x, y, z, u, v, grid, settings)
     jit = _warm()
     t = time.perf_counter()
@@ -411,6 +513,11 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), *
     except MeshError:
         us, vs = np.linspace(ru[0], ru[1], nu)[None, :], np.linspace(rv[0], rv[1], nv)[:, None]
         raise _nothing_to_draw([fn(u=us, v=vs) for fn in fns]) from None
+    if cf is not None:
+        # vertex (row r, column c) sits at (u_c, v_r)
+        uu = np.broadcast_to(np.linspace(ru[0], ru[1], nu)[None, :], (nv, nu)).ravel()
+        vv = np.broadcast_to(np.linspace(rv[0], rv[1], nv)[:, None], (nv, nu)).ravel()
+        _set_values(mesh, cf, {"u": uu, "v": vv, **_xyz(mesh)})
     if settings.style.endswith("lines"):
         from .sources.function import parametric_lines
         mesh.extras["lines"] = parametric_lines(*fns, ru, rv, settings.lines, (nu, nv))
@@ -430,22 +537,49 @@ def load(path, up: str = "auto", crease: float | str | None = "auto") -> Mesh:
     return load_mesh(path, up=up, crease=crease)
 
 
-def render_file(path, up: str = "auto", crease: float | str | None = "auto", **options) -> Frame:
-    """Render a mesh file (any format :func:`load` reads; ``up`` and ``crease`` as there)."""
+def render_file(path, up: str = "auto", crease: float | str | None = "auto", color_by=None,
+                **options) -> Frame:
+    """Render a mesh file (any format :func:`load` reads; ``up`` and ``crease`` as there).
+
+    color_by: the colour map's value, an expression of the world-space x, y
+    and z (after ``up``; see :func:`plot`).  Textures the file names that are
+    missing or unreadable are warned about, and their material's colour drawn.
+    """
     settings = settings_from(**options)
+    cf, settings = _color_by(color_by, MESH_VALUES, settings)
     preflight(settings)
     jit = _warm()
     t = time.perf_counter()
-    mesh = load(path, up, crease)
+    from .render import memory_budget
+    from .sources.meshfile import load_mesh
+    mesh = load_mesh(path, up=up, crease=crease, max_texture_bytes=memory_budget(settings),
+                     textures=settings.texture is None and settings.colormap is None and settings.color is None)
+    _texture_warnings(mesh, settings)
+    _set_values(mesh, cf, _xyz(mesh))
     return _timed_render(mesh, settings, "load", time.perf_counter() - t, jit)
 
 
-def render_mesh(mesh: Mesh, **options) -> Frame:
+def _texture_warnings(mesh: Mesh, settings: RenderSettings) -> None:
+    """The loader's notes on textures it could not use, as warnings (unless --texture replaces
+    the file's textures, or a colour map or ``none`` switches them off)."""
+    notes = mesh.extras.get("texture_warnings") or ()
+    if not notes or settings.texture is not None or settings.colormap is not None:
+        return
+    from .notices import warn
+    for note in notes:
+        warn(note)
+
+
+def render_mesh(mesh: Mesh, color_by=None, **options) -> Frame:
     """Render a :class:`~surfcli.mesh.Mesh` (or anything with vertices and faces)."""
     if not isinstance(mesh, Mesh):
         mesh = Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces))
     settings = settings_from(**options)
+    cf, settings = _color_by(color_by, MESH_VALUES, settings)
     preflight(settings)
+    if cf is not None:
+        mesh = mesh.with_(extras=dict(mesh.extras))
+        _set_values(mesh, cf, _xyz(mesh))
     return render(mesh, settings)
 
 
@@ -475,7 +609,8 @@ def save(frame: Frame, image=None, depth=None, mesh=None, camera=None) -> dict:
 def write_mesh(path, frame: Frame, stage=None) -> None:
     """The frame's triangles in world space, unused vertices dropped, lit colours if Gouraud.
 
-    With Gouraud shading the outer side's lit vertex colours are the file's
+    PLY files also get the vertex normals used and the texture coordinates
+    (see :func:`_file_uv`).  With Gouraud shading the outer side's lit vertex colours are the file's
     colours (and, in PLY, the inner side's too where they differ), marked as
     lit, so that reading the file back draws them as they are.
     """
@@ -493,7 +628,16 @@ def write_mesh(path, frame: Frame, stage=None) -> None:
             back = to_uint8(frame.back_vertex_colors[used])
             if np.array_equal(back, colors):
                 back = None
-    output.write_mesh(path, m.vertices[used], faces, colors, stage=stage, back_colors=back, lit=colors is not None)
+    output.write_mesh(path, m.vertices[used], faces, colors, stage=stage, back_colors=back, lit=colors is not None,
+                      normals=m.vertex_normals()[used], uv=m.uv[used] if _file_uv(frame) else None)
+
+
+def _file_uv(frame: Frame) -> bool:
+    """Whether --mesh-out writes texture coordinates: a mesh file's own, or those a texture used
+    (a graph's or surface's are implied by its parameters otherwise, and readers such as trimesh
+    drop vertex colours beside them)."""
+    m = frame.mesh
+    return m.uv is not None and (m.grid is None or frame.base == "texture")
 
 
 def read_camera(path, max_pixels: int | None = None) -> Camera:

@@ -241,6 +241,8 @@ class ExprCommand(click.Command):
 # shared options
 
 #: What the shared options mean for each command's source (its --help speaks of that source only).
+_VALUE_VARIABLES = {"plot": ("x", "y", "z"), "param": ("u", "v", "x", "y", "z"), "render": ("x", "y", "z")}
+
 _HELP = {
     "plot": {
         "color": "Colour of the graph's outer side, the one facing +z",
@@ -249,6 +251,9 @@ _HELP = {
         "style": "Filled and shaded; the triangles' edges; the parameter lines x = x_k and y = y_j; or the "
                  "surface with the lines on it.",
         "lines": "Parameter lines: M lines x = x_k by N lines y = y_j, evenly spaced, independent of --grid.",
+        "values": "x, y and z",
+        "texture": "Drape an image over the graph: its left edge at the start of --x, its bottom at the start "
+                   "of --y.",
     },
     "param": {
         "color": "Colour of the outer side, the side of x_u × x_v",
@@ -257,6 +262,9 @@ _HELP = {
         "style": "Filled and shaded; the triangles' edges; the parameter lines u = u_k and v = v_j; or the "
                  "surface with the lines on it.",
         "lines": "Parameter lines: M lines u = u_k by N lines v = v_j, evenly spaced, independent of --grid.",
+        "values": "u, v, x, y and z",
+        "texture": "Drape an image over the surface: u runs left to right and v bottom to top, over their "
+                   "ranges.",
     },
     "render": {
         "color": "Colour of the outer side (the file's counter-clockwise side), replacing the file's colours",
@@ -266,6 +274,9 @@ _HELP = {
                  "edges, as wireframe); or the surface with its edges on it.",
         "lines": "Not used by mesh files, which have no parameter lines (lines and wireframe draw the "
                  "edges).",
+        "values": "the world-space x, y and z (after --up)",
+        "texture": "An image replacing the file's textures (the mesh needs texture coordinates), or none "
+                   "to switch them off.  [default: the file's: OBJ map_Kd, glTF baseColorTexture]",
     },
 }
 
@@ -285,8 +296,36 @@ def _render_options(fn, kind, default_output):
                      help=f"Image file to write (.png .jpg .bmp .tif .webp).  [default: {default_output}]"),
         click.option("--size", type=SizeType(), default="800x600", show_default=True,
                      help="Image size in pixels."),
-        click.option("--shade", type=click.Choice(["gouraud", "flat", "none"]), default="gouraud",
-                     show_default=True, help="Gouraud (smooth, per vertex), flat (per triangle) or none (unlit)."),
+        click.option("--shade", type=click.Choice(["gouraud", "flat", "phong", "none"]), default="gouraud",
+                     show_default=True,
+                     help="gouraud (the light computed per vertex, colours interpolated), flat (per triangle), "
+                          "phong (per pixel, from interpolated normals: sharp highlights) or none (unlit)."),
+        click.option("--specular", type=FloatType(), default=None, metavar="KS",
+                     help="Blinn-Phong highlight strength, 0..1, in the light's colour.  "
+                          "[default: 0.3 with --shade phong, else 0]"),
+        click.option("--shininess", type=FloatType(), default=40.0, show_default=True, metavar="P",
+                     help="Blinn-Phong exponent, 1..1000: larger is a smaller, sharper highlight."),
+        click.option("--colormap", type=str, default=None, metavar="NAME",
+                     help="Colour the surface by a value (--color-by) through a colour map: viridis, plasma, "
+                          "inferno, magma, cividis, turbo, coolwarm, gray, gnuplot (pm3d's default), jet, hot, "
+                          "... (NAME_r reversed), lit as --shade says."),
+        click.option("--color-by", "color_by", type=ExprType(_VALUE_VARIABLES[kind]), default=None, metavar="EXPR",
+                     help=f"The value the colour map shows, an expression of {text['values']}.  [default: z; "
+                          "giving it without --colormap uses viridis]"),
+        click.option("--clim", type=RangeType(), default=None, metavar="A:B",
+                     help="The value range of the colour map; values outside take the end colours.  "
+                          "[default: the range over the drawn vertices]"),
+        click.option("--nan-color", type=ColorType(), default=None,
+                     help="Colour of faces whose --color-by value is undefined (NaN, inf).  [default: #cccccc]"),
+        click.option("--texture", type=str, default=None, metavar="IMAGE|none",
+                     help=text["texture"]),
+        click.option("--texture-filter", type=click.Choice(["nearest", "bilinear", "trilinear"]),
+                     default="trilinear", show_default=True,
+                     help="Texture sampling, as OpenGL's GL_NEAREST, GL_LINEAR and GL_LINEAR_MIPMAP_LINEAR "
+                          "(mipmaps from a 2x2 box filter, the level chosen per pixel)."),
+        click.option("--texture-wrap", type=click.Choice(["repeat", "clamp"]), default="repeat",
+                     show_default=True, help="Texture coordinates outside 0..1: repeat the image, or clamp to "
+                                             "its edge."),
         click.option("--aa", type=click.IntRange(min=1), default=3, show_default=True,
                      help="N x N supersampling; 1 = one sample at each pixel centre."),
         click.option("--azimuth", type=FloatType(), default=-60.0, show_default=True,
@@ -454,7 +493,17 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
                     style=opts["style"], lines=opts["lines"], line_color=opts["line_color"], line_width=opts["line_width"],
                     hide_lines=opts["hide_lines"], fill=opts["fill"], depth_cue=opts["depth_cue"],
                     threads=opts["threads"],
-                    max_memory=opts["max_memory"])
+                    max_memory=opts["max_memory"], specular=opts["specular"], shininess=opts["shininess"],
+                    colormap=opts["colormap"], clim=opts["clim"], nan_color=opts["nan_color"],
+                    texture=opts["texture"], texture_filter=opts["texture_filter"],
+                    texture_wrap=opts["texture_wrap"])
+    if opts["color_by"] is not None and opts["colormap"] is None:
+        settings["colormap"] = "viridis"
+    if opts["clim"] is not None and settings["colormap"] is None:
+        raise click.UsageError("--clim sets the range of a colour map: give --colormap (or --color-by) too")
+    if settings["colormap"] is not None and (opts["color"] is not None or opts["back_color"] is not None):
+        raise click.UsageError("--colormap colours the surface by value; it cannot be combined with --color or "
+                               "--back-color")
     if opts["camera_in"]:
         from .render import memory_budget, RenderSettings
         budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
@@ -618,7 +667,7 @@ def plot(ctx, expr, x_range, y_range, grid, **opts):
         _check_axes(("--x", x_range, grid[0]), ("--y", y_range, grid[1]))
         api.check_plot(expr, x_range, y_range, grid, settings)
 
-    _run(ctx, "plot", "plot.png", lambda s: api.plot(expr, x=x_range, y=y_range, grid=grid, **s), opts,
+    _run(ctx, "plot", "plot.png", lambda s: api.plot(expr, x=x_range, y=y_range, grid=grid, color_by=opts["color_by"], **s), opts,
          check=check)
 
 
@@ -654,7 +703,8 @@ def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
         api.check_param(x_expr, y_expr, z_expr, u_range, v_range, grid, settings)
 
     _run(ctx, "param", "param.png",
-         lambda s: api.param(x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid, **s), opts,
+         lambda s: api.param(x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid,
+                             color_by=opts["color_by"], **s), opts,
          check=check)
 
 
@@ -698,7 +748,7 @@ def render(ctx, file, up, crease, **opts):
     if Path(default_output).resolve() == Path(file).resolve():
         default_output = Path(file).stem + "-render.png"
     crease = "auto" if crease is None else crease
-    _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, **s), opts,
+    _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, color_by=opts["color_by"], **s), opts,
          inputs=(file,))
 
 

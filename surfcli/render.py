@@ -108,6 +108,7 @@ class Frame:
     mesh: Mesh                         # the triangles as rasterized (world space, before culling)
     vertex_colors: np.ndarray | None   # (n, 3) float32 outer-side Gouraud colours, if Gouraud
     back_vertex_colors: np.ndarray | None = None   # (n, 3) float32 inner side's, if Gouraud
+    base: str = ""                     # where the base colour came from: const, vertex, map, texture (surfaces)
     timings: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     _depth_ndc: object = None          # callable -> (H, W) float32 NDC depth at pixel centres
@@ -323,6 +324,7 @@ class Look:
     vertex_colors: np.ndarray | None = None  # Gouraud's lit colours (n, 3), for --mesh-out
     back_vertex_colors: np.ndarray | None = None
     extra_bytes: int = 0                     # textures and tables held for the render
+    base: str = ""                           # const, vertex, map or texture (see _base_kind)
 
     @property
     def planes(self) -> int:
@@ -412,7 +414,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     stats["vertices"] = mesh.n_vertices
     _warn_if_empty(stats, settings)
     return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
-                 back_vertex_colors=look.back_vertex_colors, timings=timings, stats=stats, _depth_ndc=depth_ndc)
+                 back_vertex_colors=look.back_vertex_colors, base=look.base, timings=timings, stats=stats,
+                 _depth_ndc=depth_ndc)
 
 
 def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: int, n_points: int = 0,
@@ -479,6 +482,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     shade = settings.shade
     prelit = prelit_sides(mesh, settings)
     kind = _base_kind(mesh, settings)
+    look.base = kind
     if shade == "phong" and kind in ("const", "vertex") and any(prelit):
         shade = "gouraud"                  # the file's colours are the picture's already
 
@@ -496,7 +500,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         _texture_program(prog, mesh, settings)
         look.extra_bytes = prog.texels.nbytes
         prog.set(K.P_BASE, K.BASE_TEXTURE)
-        base_planes.append(mesh.uv)
+        base_planes.append(mesh.uv if mesh.uv is not None else np.zeros((n, 2), dtype=np.float32))
         look.derivatives = 2
     per_sample = kind in ("map", "texture")
 
@@ -605,15 +609,14 @@ def _base_kind(mesh: Mesh, settings: RenderSettings) -> str:
 
 
 def _texture_in_use(mesh: Mesh, settings: RenderSettings) -> bool:
-    if isinstance(settings.texture, str) and settings.texture == "none":
-        return False
-    if mesh.uv is None:
-        return False
+    """Whether the base colour is the materials' (colour times texture): --texture IMAGE on a mesh
+    with texture coordinates, or a file's materials unless --color replaces them.  --texture none
+    keeps the materials' colours and drops their textures."""
+    if isinstance(settings.texture, str):               # "none"
+        return bool(mesh.materials) and settings.color is None
     if settings.texture is not None:
-        return True
-    if settings.color is not None:
-        return False
-    return any(m.texture is not None for m in getattr(mesh, "materials", ()))
+        return mesh.uv is not None
+    return bool(mesh.materials) and settings.color is None
 
 
 def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
@@ -622,12 +625,13 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
     from .texture import pyramid
     prog.set(K.P_FILTER, K.FILTERS[settings.texture_filter])
     prog.set(K.P_WRAP, K.WRAPS[settings.texture_wrap])
-    if settings.texture is not None:                     # --texture IMAGE: one texture, white material
-        materials = [(np.ones(4), settings.texture)]
+    if settings.texture is not None and not isinstance(settings.texture, str):
+        materials = [(np.ones(4), settings.texture)]     # --texture IMAGE: one texture, white material
         face_mat = np.zeros(1, dtype=np.int32)
     else:
-        materials = [(np.asarray(m.color, dtype=np.float64), m.texture) for m in mesh.materials]
-        face_mat = mesh.face_material if mesh.face_material is not None else np.zeros(1, dtype=np.int32)
+        off = isinstance(settings.texture, str)           # --texture none: the materials' colours only
+        materials = [(np.asarray(m.color, dtype=np.float64), None if off else m.texture) for m in mesh.materials]
+        face_mat = mesh.face_material
     texels, levels, mat, mat_lv = [], [], [], []
     offset = 0
     cache = {}

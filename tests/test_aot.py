@@ -156,8 +156,9 @@ def wrapper_scenario():
     from surfcli.render import RenderSettings, render
     from surfcli.sources.function import graph
 
-    for shade, cull in (("gouraud", "none"), ("flat", "back"), ("none", "front")):
+    for shade, cull in (("gouraud", "none"), ("flat", "back"), ("none", "front"), ("phong", "none")):
         render(graph("sin(x)*cos(y)", grid=(30, 30)), RenderSettings(size=(40, 30), shade=shade, cull=cull))
+    render(graph("x*y", grid=(9, 9)), RenderSettings(size=(40, 30), style="surface+lines", colormap="viridis"))
     clip, faces, var_f, var_b = random_scene(3)
     rasterize(clip, faces, 30, 20, var_f, var_b, count=True)
     rasterize(clip, faces, 30, 20, depth_test=False, threads=1)
@@ -171,10 +172,11 @@ def test_signature_table_is_what_the_wrappers_pass():
     seen = aot.record_calls(wrapper_scenario)
     unknown = set(seen) - set(aot.EXPORTS)
     assert not unknown, f"kernels the wrappers call that aot.EXPORTS lacks: {unknown}"
-    # kernels no wrapper calls through the registry (e.g. _resolve, now called inside
-    # _raster_tiles) cannot disagree with the wrappers; the main ones must be seen
-    main = {"_project", "_setup", "_clip", "_setup_sub", "_raster_tiles", "_crease_fans"}
-    assert main & set(aot.EXPORTS) <= set(seen)
+    # kernels no wrapper calls through the registry cannot disagree with the wrappers;
+    # the main ones must be seen
+    main = {"_project", "_setup", "_clip", "_setup_sub", "_fill_tiles", "_draw_tiles", "_shade_resolve", "_shade",
+            "_crease_fans"}
+    assert main <= set(aot.EXPORTS) and main <= set(seen)
     wrong = []
     for name, calls in sorted(seen.items()):
         args, ret = sigutils.normalize_signature(aot.signature(name))

@@ -134,8 +134,10 @@ def test_default_size(runner, tmp_path):
 # shading, aa and the view
 
 def test_shade_values(runner, tmp_path):
-    pics = {s: plot_png(runner, tmp_path, "--shade", s, name=f"{s}.png") for s in ("gouraud", "flat", "none")}
+    pics = {s: plot_png(runner, tmp_path, "--shade", s, name=f"{s}.png")
+            for s in ("gouraud", "flat", "phong", "none")}
     assert not np.array_equal(pics["gouraud"], pics["flat"])
+    assert not np.array_equal(pics["gouraud"], pics["phong"])
     assert not np.array_equal(pics["gouraud"], pics["none"])
     assert not np.array_equal(pics["flat"], pics["none"])
     # unlit at aa 1: the surface colour and the background only
@@ -143,8 +145,8 @@ def test_shade_values(runner, tmp_path):
     assert len(colours) == 2 and (255, 255, 255) in colours
     surface = np.array(next(c for c in colours if c != (255, 255, 255)))
     assert np.abs(surface - [0x5c, 0x9c, 0xd6]).max() <= 1          # the documented default #5c9cd6
-    res = run(runner, "plot", EXPR, "--shade", "phong", ok=False)
-    assert res.exit_code == 2
+    res = run(runner, "plot", EXPR, "--shade", "blinn", "-o", str(tmp_path / "no.png"), ok=False)
+    assert res.exit_code == 2 and not (tmp_path / "no.png").exists()
 
 
 def test_aa(runner, tmp_path):

@@ -78,9 +78,10 @@ def _shade_sample(p, sj, si, vbuf, prog, uni, lights, face_f, face_b, cmap, texe
         if count > 0:
             u = prog[P_UV]
             d = prog[P_DUV]
+            # the fill's derivative planes: ds/dx, ds/dy, dt/dx, dt/dy
             _sample(texels, levels, mat_lv[m, 0], count, np.float64(vbuf[u, sj, si]),
-                    np.float64(vbuf[u + 1, sj, si]), np.float64(vbuf[d, sj, si]), np.float64(vbuf[d + 1, sj, si]),
-                    np.float64(vbuf[d + 2, sj, si]), np.float64(vbuf[d + 3, sj, si]), prog[P_FILTER],
+                    np.float64(vbuf[u + 1, sj, si]), np.float64(vbuf[d, sj, si]), np.float64(vbuf[d + 2, sj, si]),
+                    np.float64(vbuf[d + 1, sj, si]), np.float64(vbuf[d + 3, sj, si]), prog[P_FILTER],
                     prog[P_WRAP], scratch)
             c0r *= scratch[0]
             c0g *= scratch[1]

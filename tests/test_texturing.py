@@ -1,0 +1,197 @@
+"""Textured surfaces: the sampling kernel against OpenGL's rules, exact texels at 1:1, mip
+selection when minified, meshes with several textured parts, and bad textures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import surfcli
+from surfcli.camera import Camera, look_at, orthographic
+from surfcli.cli import cli
+from surfcli.kernels.program import FILTERS, WRAPS
+from surfcli.mesh import Mesh
+from surfcli.texture import Texture, pyramid, sample_reference
+
+
+def square(w: float, h: float) -> Mesh:
+    """The rectangle [0, w] x [0, h] at z = 0 with s = x / w, t = y / h."""
+    v = np.array([[0, 0, 0], [w, 0, 0], [w, h, 0], [0, h, 0]], dtype=float)
+    uv = v[:, :2] / [w, h]
+    return Mesh(v, np.array([[0, 1, 2], [0, 2, 3]]), uv=uv)
+
+
+def screen_camera(w: int, h: int, scale: float = 1.0) -> Camera:
+    """A parallel camera that maps world [0, w / scale] x [0, h / scale] onto a w x h image."""
+    cx, cy = 0.5 * w / scale, 0.5 * h / scale
+    view = look_at(np.array([cx, cy, 10.0]), np.array([cx, cy, 0.0]), np.array([0.0, 1.0, 0.0]))
+    return Camera(w, h, view, orthographic(cx, cy, 1.0, 20.0))
+
+
+def rgba(rng, h, w):
+    img = rng.integers(0, 256, (h, w, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    return img
+
+
+# ------------------------------------------------------------------ the kernel against the reference
+
+def kernel_sample(pyr, s, t, filt, wrap, d=(0.0, 0.0, 0.0, 0.0)):
+    from surfcli.kernels.texture import _sample
+    acc = np.zeros(4)
+    _sample(pyr.texels, pyr.levels, 0, len(pyr.levels), float(s), float(t), *map(float, d), FILTERS[filt],
+            WRAPS[wrap], acc)
+    return acc
+
+
+@pytest.mark.parametrize("filt", list(FILTERS))
+@pytest.mark.parametrize("wrap", list(WRAPS))
+def test_kernel_sampling_is_the_reference(filt, wrap):
+    rng = np.random.default_rng(7)
+    pyr = pyramid(Texture(rgba(rng, 13, 20)))
+    s = rng.uniform(-1.5, 2.5, 300)
+    t = rng.uniform(-1.5, 2.5, 300)
+    d = rng.uniform(-0.4, 0.4, (300, 4)) * rng.choice([0.001, 0.05, 1.0], (300, 1))
+    ref = sample_reference(pyr, s, t, filt, wrap, d[:, 0], d[:, 1], d[:, 2], d[:, 3])
+    got = np.array([kernel_sample(pyr, s[k], t[k], filt, wrap, d[k]) for k in range(300)])
+    np.testing.assert_allclose(got, ref, atol=1e-9)
+
+
+def test_trilinear_blends_two_levels():
+    rng = np.random.default_rng(3)
+    pyr = pyramid(Texture(rgba(rng, 32, 32)))
+    # rho = 32 * 0.09 = 2.88: levels 1 and 2, weights 0.47 / 0.53 - neither level alone
+    got = kernel_sample(pyr, 0.3, 0.6, "trilinear", "repeat", (0.09, 0.0, 0.0, 0.01))
+    one = kernel_sample(pyr, 0.3, 0.6, "trilinear", "repeat", (1 / 16, 0.0, 0.0, 0.0))     # rho 2: level 1
+    two = kernel_sample(pyr, 0.3, 0.6, "trilinear", "repeat", (1 / 8, 0.0, 0.0, 0.0))      # rho 4: level 2
+    f = np.log2(32 * 0.09) - 1
+    np.testing.assert_allclose(got, (1 - f) * one + f * two, atol=1e-12)
+    assert np.abs(got - one).max() > 1e-3 and np.abs(got - two).max() > 1e-3
+
+
+# ------------------------------------------------------------------ rendered: 1:1, minified
+
+@pytest.mark.parametrize("filt", ["nearest", "bilinear"])
+def test_texture_mapped_one_to_one_reproduces_its_texels(filt):
+    rng = np.random.default_rng(11)
+    img = rgba(rng, 24, 32)
+    f = surfcli.render_mesh(square(32, 24), texture=Texture(img), texture_filter=filt, camera=screen_camera(32, 24),
+                            shade="none", aa=1)
+    np.testing.assert_array_equal(f.color, img[..., :3])
+
+
+def test_texture_orientation_follows_obj_convention():
+    """t = 0 is the image's bottom row: the picture is the image, not its mirror."""
+    img = np.zeros((4, 4, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    img[0, :, 0] = 255                    # top row red
+    img[:, 0, 2] = 255                    # left column blue
+    f = surfcli.render_mesh(square(4, 4), texture=Texture(img), texture_filter="nearest",
+                            camera=screen_camera(4, 4), shade="none", aa=1)
+    assert tuple(f.color[0, 3]) == (255, 0, 0) and tuple(f.color[3, 0]) == (0, 0, 255)
+
+
+def checker(n: int) -> np.ndarray:
+    c = ((np.arange(n)[:, None] + np.arange(n)[None, :]) % 2 * 255).astype(np.uint8)
+    return np.dstack([c, c, c, np.full_like(c, 255)])
+
+
+def test_minified_texture_takes_its_mip_level():
+    """A one-texel checker drawn 3.2x smaller: trilinear reads levels 1 and 2 (all grey), bilinear aliases."""
+    mesh = square(64, 64)
+    cam = screen_camera(20, 20, scale=20 / 64)          # 3.2 texels a pixel: samples fall between texels
+    tri = surfcli.render_mesh(mesh, texture=Texture(checker(64)), camera=cam, shade="none", aa=1).color
+    bil = surfcli.render_mesh(mesh, texture=Texture(checker(64)), texture_filter="bilinear", camera=cam,
+                              shade="none", aa=1).color
+    assert np.abs(tri.astype(int) - 128).max() <= 1
+    assert np.abs(bil.astype(int) - 128).max() > 60
+
+
+def test_minification_under_perspective_grows_the_level_with_distance():
+    """A checker floor seen at a grazing angle: far away trilinear is grey, nearby it is the checker."""
+    mesh = square(64, 64)
+    f = surfcli.render_mesh(mesh, texture=Texture(checker(8)), shade="none", aa=1, size=(200, 150),
+                            azimuth=-90, elevation=12, texture_wrap="repeat")
+    drawn = np.isfinite(f.depth)
+    rows = np.flatnonzero(drawn.any(axis=1))
+    far = f.color[rows[0]:rows[0] + 5][drawn[rows[0]:rows[0] + 5]].astype(int)
+    near = f.color[rows[-6]:rows[-1]][drawn[rows[-6]:rows[-1]]].astype(int)
+    assert far.std() < near.std()
+
+
+# ------------------------------------------------------------------ mesh files
+
+def _png(path, rgb):
+    import imageio.v3 as iio
+    iio.imwrite(path, np.full((8, 8, 3), rgb, dtype=np.uint8))
+
+
+def two_material_obj(folder, missing: bool = False):
+    """Two quads side by side, each with its own material and texture (red, blue)."""
+    _png(folder / "red.png", (255, 0, 0))
+    if not missing:
+        _png(folder / "blue.png", (0, 0, 255))
+    (folder / "two.mtl").write_text("newmtl a\nKd 1 1 1\nmap_Kd red.png\n\nnewmtl b\nKd 0.5 1 1\nmap_Kd blue.png\n")
+    (folder / "two.obj").write_text(
+        "mtllib two.mtl\n"
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+        "usemtl a\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n"
+        "usemtl b\nf 2/1 5/2 6/3\nf 2/1 6/3 3/4\n")
+    return folder / "two.obj"
+
+
+def test_mesh_with_two_textured_parts_shows_both(tmp_path):
+    path = two_material_obj(tmp_path)
+    f = surfcli.render_file(path, up="z", shade="none", aa=1, size=(120, 60), azimuth=-90, elevation=90, ortho=True)
+    left = f.color[30, 20]
+    right = f.color[30, 100]
+    assert tuple(left) == (255, 0, 0) and tuple(right) == (0, 0, 255)
+
+
+def test_missing_texture_warns_and_draws_the_material_colour(tmp_path):
+    path = two_material_obj(tmp_path, missing=True)
+    res = CliRunner().invoke(cli, ["render", str(path), "--up", "z", "--shade", "none", "--aa", "1", "--size",
+                                   "120x60", "--azimuth", "-90", "--elevation", "90", "--ortho", "-o",
+                                   str(tmp_path / "out.png")])
+    assert res.exit_code == 0, res.output
+    assert "warning:" in res.stderr and "blue.png" in res.stderr and "missing" in res.stderr
+    import imageio.v3 as iio
+    img = iio.imread(tmp_path / "out.png")
+    assert tuple(img[30, 20]) == (255, 0, 0) and tuple(img[30, 100]) == (128, 255, 255)   # b's Kd
+
+
+def test_texture_none_and_replacement(tmp_path):
+    path = two_material_obj(tmp_path)
+    kw = dict(up="z", shade="none", aa=1, size=(120, 60), azimuth=-90, elevation=90, ortho=True)
+    off = surfcli.render_file(path, texture="none", **kw).color
+    assert tuple(off[30, 20]) == (255, 255, 255) and tuple(off[30, 100]) == (128, 255, 255)   # the Kds
+    _png(tmp_path / "gold.png", (250, 200, 0))
+    swapped = surfcli.render_file(path, texture=tmp_path / "gold.png", **kw).color
+    assert tuple(swapped[30, 20]) == (250, 200, 0) and tuple(swapped[30, 100]) == (250, 200, 0)
+
+
+def test_bad_texture_option_is_a_usage_error(tmp_path):
+    (tmp_path / "junk.png").write_bytes(b"not an image at all")
+    res = CliRunner().invoke(cli, ["plot", "x*y", "--texture", str(tmp_path / "junk.png"), "-o",
+                                   str(tmp_path / "out.png")])
+    assert res.exit_code == 2 and "junk.png" in res.stderr and "Traceback" not in res.output
+    assert not (tmp_path / "out.png").exists()
+
+
+def test_plot_texture_lies_over_the_ranges(tmp_path):
+    """The image's left edge at x = a, its bottom at y = c."""
+    img = np.zeros((2, 2, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    img[1, 0, :3] = (255, 0, 0)             # bottom-left texel red
+    img[0, 1, :3] = (0, 0, 255)             # top-right texel blue
+    f = surfcli.plot("0*x", x=(2, 4), y=(10, 11), grid=(5, 5), texture=Texture(img), texture_filter="nearest",
+                     shade="none", aa=1, size=(200, 100), azimuth=-90, elevation=90, ortho=True)
+    cam = f.camera
+
+    def at(x, y):
+        c = cam.view_projection() @ np.array([x, y, 0.0, 1.0])
+        col, row = (c[0] / c[3] + 1) / 2 * cam.width, (1 - c[1] / c[3]) / 2 * cam.height
+        return tuple(f.color[int(row), int(col)])
+    assert at(2.4, 10.2) == (255, 0, 0) and at(3.6, 10.8) == (0, 0, 255)

@@ -132,24 +132,46 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     return color, (depth if aa % 2 == 1 else None), stats
 
 
-def _deal(per_tile: np.ndarray, threads: int) -> list[np.ndarray]:
-    """Split the non-empty tiles into `threads` lists of about equal work.
+def _deal(work: np.ndarray, threads: int) -> list[np.ndarray]:
+    """Split the tiles with work (> 0) into `threads` lists of about equal work.
 
-    Work is estimated as triangles + a constant per tile; tiles go, heaviest
-    first, to the least loaded list.  Which thread fills a tile never changes
-    the picture: tiles do not overlap.
+    Tiles go, heaviest first, to the least loaded list.  Which thread fills a
+    tile never changes the picture: tiles do not overlap.
     """
-    tiles = np.flatnonzero(per_tile)
+    tiles = np.flatnonzero(work)
     if threads == 1 or len(tiles) <= 1:
         return [tiles.astype(np.int32)]
-    order = tiles[np.argsort(-per_tile[tiles], kind="stable")]
+    order = tiles[np.argsort(-work[tiles], kind="stable")]
     load = [0.0] * threads
     lists: list[list[int]] = [[] for _ in range(threads)]
     for tile in order.tolist():
         k = load.index(min(load))
         lists[k].append(tile)
-        load[k] += float(per_tile[tile]) + 64.0
+        load[k] += float(work[tile])
     return [np.array(sorted(lst), dtype=np.int32) for lst in lists]
+
+
+SAMPLES_PER_TRIANGLE = 8.0      # the fill and shade of this many samples cost about one triangle's setup
+MAX_PAIRS_FOR_AREA = 200_000    # (triangle, tile) pairs up to which the covered area is estimated
+
+
+def _tile_work(per_tile, tile_start, bins, tri, tile_w, tile_h, n_tx, W, H) -> np.ndarray:
+    """Each tile's estimated work: its triangles, a constant, and (when the bins are short) the
+    samples its triangles' boxes cover in it, so that a few large triangles are dealt as fairly
+    as many small ones."""
+    work = per_tile.astype(np.float64)
+    busy = per_tile > 0
+    work[busy] += 64.0
+    if 0 < len(bins) <= MAX_PAIRS_FOR_AREA:
+        tile = np.repeat(np.arange(len(per_tile)), per_tile)
+        box = tri[bins, 4:8].astype(np.int64)                 # inclusive pixel bounds x0, y0, x1, y1
+        tx0 = (tile % n_tx) * tile_w
+        ty0 = (tile // n_tx) * tile_h
+        w = np.minimum(box[:, 2], np.minimum(tx0 + tile_w, W) - 1) - np.maximum(box[:, 0], tx0) + 1
+        h = np.minimum(box[:, 3], np.minimum(ty0 + tile_h, H) - 1) - np.maximum(box[:, 1], ty0) + 1
+        area = np.bincount(tile, weights=np.maximum(w, 0) * np.maximum(h, 0), minlength=len(per_tile))
+        work += np.minimum(area, tile_w * tile_h) / SAMPLES_PER_TRIANGLE
+    return work
 
 
 def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back=None,
@@ -357,7 +379,8 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
     planes = K + 2 * nd
-    lists = _deal(per_tile, T)
+    lists = _deal(_tile_work(per_tile, tile_start, bins, tri, tile_w, tile_h, n_tx, W, H), T) if T > 1 \
+        else _deal(per_tile, 1)
 
     def fill(tiles):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)

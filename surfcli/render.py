@@ -622,7 +622,6 @@ def _texture_in_use(mesh: Mesh, settings: RenderSettings) -> bool:
 def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
     """The texture pyramids, the materials and the sampler state of a textured surface."""
     from .kernels import program as K
-    from .texture import pyramid
     prog.set(K.P_FILTER, K.FILTERS[settings.texture_filter])
     prog.set(K.P_WRAP, K.WRAPS[settings.texture_wrap])
     if settings.texture is not None and not isinstance(settings.texture, str):
@@ -641,7 +640,7 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
             mat_lv.append((0, 0))
             continue
         if id(texture) not in cache:
-            pyr = pyramid(texture)
+            pyr = texture.pyramid()
             lv = np.asarray(pyr.levels, dtype=np.int64).copy()
             lv[:, 0] += offset
             cache[id(texture)] = (len(levels), len(lv))
@@ -652,7 +651,7 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
     prog.mat = np.asarray(mat, dtype=np.float32).reshape(-1, 4)
     prog.mat_lv = np.asarray(mat_lv, dtype=np.int64).reshape(-1, 2)
     if texels:
-        prog.texels = np.ascontiguousarray(np.concatenate(texels), dtype=np.uint8)
+        prog.texels = texels[0] if len(texels) == 1 else np.ascontiguousarray(np.concatenate(texels))
         prog.levels = np.asarray(levels, dtype=np.int64).reshape(-1, 3)
     prog.face_mat = np.ascontiguousarray(face_mat, dtype=np.int32)
 

@@ -83,8 +83,12 @@ class Texture:
         return int(self.image.shape[0])
 
     def pyramid(self) -> "Pyramid":
-        """The mip pyramid of this texture (see :func:`pyramid`); built on every call."""
-        return pyramid(self)
+        """The mip pyramid of this texture (see :func:`pyramid`), built on first use and kept
+        (the image is not to be changed in place afterwards)."""
+        cached = self.__dict__.get("_pyramid")
+        if cached is None:
+            cached = self.__dict__["_pyramid"] = pyramid(self)
+        return cached
 
 
 @dataclass(eq=False)

@@ -37,12 +37,27 @@ def rgba(rng, h, w):
 
 # ------------------------------------------------------------------ the kernel against the reference
 
-def kernel_sample(pyr, s, t, filt, wrap, d=(0.0, 0.0, 0.0, 0.0)):
-    from surfcli.kernels.texture import _sample
-    acc = np.zeros(4)
-    _sample(pyr.texels, pyr.levels, 0, len(pyr.levels), float(s), float(t), *map(float, d), FILTERS[filt],
-            WRAPS[wrap], acc)
-    return acc
+def kernel_samples(pyr, s, t, filt, wrap, d=None):
+    """RGB of the texture kernel (the shade stage's texture pass) at samples (s, t) with
+    derivatives d (k, 4) = ds/dx, dt/dx, ds/dy, dt/dy, as one row of samples."""
+    from surfcli.kernels.texture import _texture_pass
+    k = len(s)
+    d = np.zeros((k, 4)) if d is None else np.asarray(d, dtype=float)
+    vbuf = np.zeros((6, 1, k), dtype=np.float32)
+    vbuf[0, 0], vbuf[1, 0] = s, t
+    vbuf[2, 0], vbuf[3, 0], vbuf[4, 0], vbuf[5, 0] = d[:, 0], d[:, 2], d[:, 1], d[:, 3]    # the fill's order
+    prim = np.zeros((1, k), dtype=np.int32)
+    cbuf = np.ones((3, 1, k), dtype=np.float32)
+    _texture_pass(prim, vbuf, 0, 2, FILTERS[filt], WRAPS[wrap], pyr.texels, pyr.levels,
+                  np.array([[0, len(pyr.levels)]], dtype=np.int64), np.zeros(1, dtype=np.int32), 0, 0, 1, k, cbuf)
+    return cbuf[:, 0, :].T.astype(np.float64)
+
+
+def reference_rgb(pyr, s, t, filt, wrap, d):
+    """The numpy reference at the float32 coordinates the buffers hold."""
+    f32 = lambda a: np.asarray(a, dtype=np.float32).astype(np.float64)   # noqa: E731
+    return sample_reference(pyr, f32(s), f32(t), filt, wrap, f32(d[:, 0]), f32(d[:, 1]), f32(d[:, 2]),
+                            f32(d[:, 3]))[:, :3]
 
 
 @pytest.mark.parametrize("filt", list(FILTERS))
@@ -53,20 +68,19 @@ def test_kernel_sampling_is_the_reference(filt, wrap):
     s = rng.uniform(-1.5, 2.5, 300)
     t = rng.uniform(-1.5, 2.5, 300)
     d = rng.uniform(-0.4, 0.4, (300, 4)) * rng.choice([0.001, 0.05, 1.0], (300, 1))
-    ref = sample_reference(pyr, s, t, filt, wrap, d[:, 0], d[:, 1], d[:, 2], d[:, 3])
-    got = np.array([kernel_sample(pyr, s[k], t[k], filt, wrap, d[k]) for k in range(300)])
-    np.testing.assert_allclose(got, ref, atol=1e-9)
+    got = kernel_samples(pyr, s, t, filt, wrap, d)
+    np.testing.assert_allclose(got, reference_rgb(pyr, s, t, filt, wrap, d), atol=2e-6)
 
 
 def test_trilinear_blends_two_levels():
     rng = np.random.default_rng(3)
     pyr = pyramid(Texture(rgba(rng, 32, 32)))
+    s, t = np.array([0.3] * 3), np.array([0.6] * 3)
     # rho = 32 * 0.09 = 2.88: levels 1 and 2, weights 0.47 / 0.53 - neither level alone
-    got = kernel_sample(pyr, 0.3, 0.6, "trilinear", "repeat", (0.09, 0.0, 0.0, 0.01))
-    one = kernel_sample(pyr, 0.3, 0.6, "trilinear", "repeat", (1 / 16, 0.0, 0.0, 0.0))     # rho 2: level 1
-    two = kernel_sample(pyr, 0.3, 0.6, "trilinear", "repeat", (1 / 8, 0.0, 0.0, 0.0))      # rho 4: level 2
-    f = np.log2(32 * 0.09) - 1
-    np.testing.assert_allclose(got, (1 - f) * one + f * two, atol=1e-12)
+    d = np.array([[0.09, 0.0, 0.0, 0.01], [1 / 16, 0.0, 0.0, 0.0], [1 / 8, 0.0, 0.0, 0.0]])
+    got, one, two = kernel_samples(pyr, s, t, "trilinear", "repeat", d)        # rho 2.88, 2 (level 1), 4 (level 2)
+    f = np.log2(np.float64(np.float32(0.09)) * 32.0) - 1
+    np.testing.assert_allclose(got, (1 - f) * one + f * two, atol=2e-6)
     assert np.abs(got - one).max() > 1e-3 and np.abs(got - two).max() > 1e-3
 
 

@@ -7,7 +7,10 @@ One decorator policy, :func:`kernel`, applies to all of them:
   the same kernels compiled ahead of time, see :mod:`surfcli.kernels.aot`).  Numba keeps the cache next to
   the source (``__pycache__``); where the package folder is read-only (a
   system-wide install) :func:`_cache_dir_fallback` points Numba at a per-user
-  folder instead, before Numba is imported.
+  folder instead, before Numba is imported.  Numba checks a cached kernel
+  against its own source file only, not the files of the kernels it calls, so
+  :func:`_drop_stale_cache` empties the cache of these modules whenever any
+  of their sources changed (a hash of them is kept beside the cache).
 * ``nogil=True`` and no ``parallel=True`` — kernels release the GIL and the
   caller runs them on a thread pool over independent pieces (vertex ranges,
   face ranges, screen bands).  That keeps each kernel small, serial and
@@ -25,6 +28,7 @@ wrappers (``surfcli.raster``, ``surfcli.render``) validate, coerce and allocate.
 
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 
@@ -54,6 +58,60 @@ def _cache_dir_fallback() -> None:
             return
 
 
+STAMP = "surfcli-kernel-sources.hash"
+
+
+def _cache_folders() -> list[str]:
+    """The folders that hold this package's Numba cache files."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    if not user:
+        return [os.path.join(here, "__pycache__")]
+    # Numba's user-provided locator: <NUMBA_CACHE_DIR>/<source folder name>_<hash>/...
+    prefix = os.path.basename(here) + "_"
+    try:
+        return [os.path.join(root, d) for root, dirs, _ in os.walk(user) for d in dirs if d.startswith(prefix)]
+    except OSError:
+        return []
+
+
+@functools.cache
+def _drop_stale_cache() -> None:
+    """Remove this package's cached kernels when the kernel sources changed since they were cached."""
+    from .aot import source_hash
+    digest = source_hash()
+    if digest is None:
+        return
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                              "__pycache__")
+    stamp = os.path.join(base, STAMP)
+    try:
+        with open(stamp, encoding="ascii") as f:
+            if f.read().strip() == str(digest):
+                return
+    except OSError:
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    modules = {n[:-3] for n in os.listdir(here) if n.endswith(".py")}
+    for folder in _cache_folders():
+        try:
+            names = os.listdir(folder)
+        except OSError:
+            continue
+        for name in names:
+            if name.endswith((".nbi", ".nbc")) and name.split(".", 1)[0] in modules:
+                try:
+                    os.remove(os.path.join(folder, name))
+                except OSError:
+                    pass
+    try:
+        os.makedirs(base, exist_ok=True)
+        with open(stamp, "w", encoding="ascii") as f:
+            f.write(str(digest))
+    except OSError:
+        pass
+
+
 def kernel(fn):
     """The one Numba policy for every kernel (see the module docstring).
 
@@ -62,6 +120,7 @@ def kernel(fn):
     imports it; the cache folder is settled just before.
     """
     _cache_dir_fallback()
+    _drop_stale_cache()
     import numba
 
     if os.environ.get("NUMBA_CACHE_DIR") and not numba.config.CACHE_DIR:

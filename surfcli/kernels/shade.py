@@ -7,13 +7,17 @@ none), the interpolated varyings and, for lines, a line buffer.
 into an 8-bit pixel.  Only visible samples are shaded, once each: shading is
 deferred until the tile is drawn.
 
-One helper, :func:`_shade_sample`, evaluates the general program: the base
-colour c0 (the side's colour, a vertex colour, a colour-map entry or a texel
-times the material's colour) lit as the program's shade mode says (none,
-Gouraud's interpolated D and S, flat's per-face D and S, or the whole model
-per sample from the interpolated normal, as :mod:`surfcli.kernels.lighting`
-states it).  The programs whose colour is finished before the fill (today's
-unlit, Gouraud and flat colours) are read straight from the buffers.
+A general program is evaluated in two passes over a band of samples:
+:func:`_base_pass`, the base colour c0 (the side's colour, a vertex colour, a
+colour-map entry or a texel times the material's colour), then
+:func:`_light_pass`, lit as the program's shade mode says (none, Gouraud's
+interpolated D and S, flat's per-face D and S, or the whole model per sample
+from the interpolated normal, as :mod:`surfcli.kernels.lighting` states it).
+The programs whose colour is finished before the fill (today's unlit, Gouraud
+and flat colours) are read straight from the buffers.  (Each pass loops over
+the samples itself: a helper called per sample with the program's dozen
+arrays costs more than the shading, since every array passed is a reference
+count taken and dropped.)
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from .program import (BASE_CONST, BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX,
                       P_FILTER, P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_UV, P_VALUE, P_WRAP,
                       SHADE_FACE, SHADE_NONE, SHADE_PIXEL, SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FRONT, U_KS,
                       U_LINE, U_NAN, U_SHININESS)
-from .texture import _sample
+from .texture import _texture_pass
 
 FAST_GENERAL = 0
 FAST_VARYINGS = 1      # the finished colour is varying planes P_COLOR.. (Gouraud, unlit vertex colours)
@@ -37,106 +41,118 @@ FAST_CONST = 3         # the finished colour is the side's constant colour (unli
 
 
 @kernel
-def _shade_sample(p, sj, si, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                  face_mat, scratch, rgb):
-    """rgb[0:3] = the colour of sample (sj, si) of primitive p by the general program.
-
-    scratch (16,) f8 is work space."""
-    back = (p & 1) == 1
-    f = p >> 1
+def _base_pass(prim, vbuf, prog, uni, cmap, mat, face_mat, r0, c0, hs, ws, cbuf):
+    """cbuf[:, j, i] (3, hs, ws) f4 = the base colour c0 of each drawn sample (r0 + j, c0 + i):
+    the side's colour, the interpolated vertex colour, the colour map's entry for the value,
+    or the material's colour (which :func:`surfcli.kernels.texture._texture_pass` then
+    multiplies by its texture)."""
     base = prog[P_BASE]
-    # ---- c0, the visible side's base colour
-    if base == BASE_VERTEX:
-        k = prog[P_COLOR]
-        c0r = np.float64(vbuf[k, sj, si])
-        c0g = np.float64(vbuf[k + 1, sj, si])
-        c0b = np.float64(vbuf[k + 2, sj, si])
-    elif base == BASE_MAP:
-        value = np.float64(vbuf[prog[P_VALUE], sj, si])
-        if math.isfinite(value):
-            lo = uni[U_CLIM]
-            hi = uni[U_CLIM + 1]
-            t = (value - lo) / (hi - lo) if hi > lo else 0.0
-            idx = int(math.floor(t * 256.0)) if t < 1.0 else 255
-            if idx < 0:
-                idx = 0
-            elif idx > 255:
-                idx = 255
-            c0r = np.float64(cmap[idx, 0])
-            c0g = np.float64(cmap[idx, 1])
-            c0b = np.float64(cmap[idx, 2])
-        else:
-            c0r = uni[U_NAN]
-            c0g = uni[U_NAN + 1]
-            c0b = uni[U_NAN + 2]
-    elif base == BASE_TEXTURE:
-        m = face_mat[f] if face_mat.shape[0] > 1 else 0
-        c0r = np.float64(mat[m, 0])
-        c0g = np.float64(mat[m, 1])
-        c0b = np.float64(mat[m, 2])
-        count = mat_lv[m, 1]
-        if count > 0:
-            u = prog[P_UV]
-            d = prog[P_DUV]
-            # the fill's derivative planes: ds/dx, ds/dy, dt/dx, dt/dy
-            _sample(texels, levels, mat_lv[m, 0], count, np.float64(vbuf[u, sj, si]),
-                    np.float64(vbuf[u + 1, sj, si]), np.float64(vbuf[d, sj, si]), np.float64(vbuf[d + 2, sj, si]),
-                    np.float64(vbuf[d + 1, sj, si]), np.float64(vbuf[d + 3, sj, si]), prog[P_FILTER],
-                    prog[P_WRAP], scratch)
-            c0r *= scratch[0]
-            c0g *= scratch[1]
-            c0b *= scratch[2]
-    else:
-        at = U_BACK if back else U_FRONT
-        c0r = uni[at]
-        c0g = uni[at + 1]
-        c0b = uni[at + 2]
-    # ---- light: D and S
+    kc = prog[P_COLOR]
+    kv = prog[P_VALUE]
+    lo = uni[U_CLIM]
+    hi = uni[U_CLIM + 1]
+    scale = 1.0 / (hi - lo) if hi > lo else 0.0
+    per_face = face_mat.shape[0] > 1
+    for j in range(hs):
+        sj = r0 + j
+        for i in range(ws):
+            si = c0 + i
+            p = prim[sj, si]
+            if p < 0:
+                continue
+            if base == BASE_VERTEX:
+                r = vbuf[kc, sj, si]
+                g = vbuf[kc + 1, sj, si]
+                b = vbuf[kc + 2, sj, si]
+            elif base == BASE_MAP:
+                value = np.float64(vbuf[kv, sj, si])
+                if math.isfinite(value):
+                    # matplotlib's lookup: 256 entries, t = 1 giving the last
+                    t = (value - lo) * scale
+                    idx = 255
+                    if t < 1.0:
+                        idx = max(int(math.floor(t * 256.0)), 0)
+                    r = cmap[idx, 0]
+                    g = cmap[idx, 1]
+                    b = cmap[idx, 2]
+                else:
+                    r = np.float32(uni[U_NAN])
+                    g = np.float32(uni[U_NAN + 1])
+                    b = np.float32(uni[U_NAN + 2])
+            elif base == BASE_TEXTURE:                  # the material's colour; its texels follow
+                m = face_mat[p >> 1] if per_face else 0
+                r = mat[m, 0]
+                g = mat[m, 1]
+                b = mat[m, 2]
+            else:
+                at = U_BACK if (p & 1) == 1 else U_FRONT
+                r = np.float32(uni[at])
+                g = np.float32(uni[at + 1])
+                b = np.float32(uni[at + 2])
+            cbuf[0, j, i] = r
+            cbuf[1, j, i] = g
+            cbuf[2, j, i] = b
+
+
+@kernel
+def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, cbuf, acc):
+    """cbuf = clamp(D * cbuf + S) for each drawn sample: D and S interpolated (Gouraud), per
+    face (flat), or the model evaluated from the interpolated normal (Phong).  acc (12,) f8."""
     shade = prog[P_SHADE]
     if shade == SHADE_NONE:
-        rgb[0] = c0r
-        rgb[1] = c0g
-        rgb[2] = c0b
         return
-    if shade == SHADE_VERTEX:
-        k = prog[P_LIGHT]
-        for c in range(6):
-            scratch[c] = np.float64(vbuf[k + c, sj, si])
-    elif shade == SHADE_FACE:
-        src = face_b if back else face_f
-        for c in range(6):
-            scratch[c] = np.float64(src[f, c])
-    else:
-        kn = prog[P_NORMAL]
-        kx = prog[P_POS]
-        nx = np.float64(vbuf[kn, sj, si])
-        ny = np.float64(vbuf[kn + 1, sj, si])
-        nz = np.float64(vbuf[kn + 2, sj, si])
-        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-        if nn > 0.0:
-            nn = 1.0 / nn
-        if back:
-            nn = -nn
-        x = np.float64(vbuf[kx, sj, si])
-        y = np.float64(vbuf[kx + 1, sj, si])
-        z = np.float64(vbuf[kx + 2, sj, si])
-        if prog[P_ORTHO] == 1:
-            vx = 0.0
-            vy = 0.0
-            vz = 1.0
-        else:
-            r = math.sqrt(x * x + y * y + z * z)
-            r = 1.0 / r if r > 0.0 else 0.0
-            vx = -x * r
-            vy = -y * r
-            vz = -z * r
-        for c in range(6):
-            scratch[c] = 0.0
-        _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vx, vy, vz, uni[U_KS], uni[U_SHININESS],
-                   scratch, 0)
-    rgb[0] = min(max(scratch[0] * c0r + scratch[3], 0.0), 1.0)
-    rgb[1] = min(max(scratch[1] * c0g + scratch[4], 0.0), 1.0)
-    rgb[2] = min(max(scratch[2] * c0b + scratch[5], 0.0), 1.0)
+    kl = prog[P_LIGHT]
+    kn = prog[P_NORMAL]
+    kx = prog[P_POS]
+    ortho = prog[P_ORTHO] == 1
+    ks = uni[U_KS]
+    shininess = uni[U_SHININESS]
+    for j in range(hs):
+        sj = r0 + j
+        for i in range(ws):
+            si = c0 + i
+            p = prim[sj, si]
+            if p < 0:
+                continue
+            if shade == SHADE_VERTEX:
+                for c in range(6):
+                    acc[c] = vbuf[kl + c, sj, si]
+            elif shade == SHADE_FACE:
+                f = p >> 1
+                if (p & 1) == 1:
+                    for c in range(6):
+                        acc[c] = face_b[f, c]
+                else:
+                    for c in range(6):
+                        acc[c] = face_f[f, c]
+            else:
+                nx = np.float64(vbuf[kn, sj, si])
+                ny = np.float64(vbuf[kn + 1, sj, si])
+                nz = np.float64(vbuf[kn + 2, sj, si])
+                nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+                if nn > 0.0:
+                    nn = 1.0 / nn
+                if (p & 1) == 1:
+                    nn = -nn                           # the inner side's normal
+                x = np.float64(vbuf[kx, sj, si])
+                y = np.float64(vbuf[kx + 1, sj, si])
+                z = np.float64(vbuf[kx + 2, sj, si])
+                if ortho:
+                    vx = 0.0
+                    vy = 0.0
+                    vz = 1.0
+                else:
+                    rr = math.sqrt(x * x + y * y + z * z)
+                    rr = 1.0 / rr if rr > 0.0 else 0.0
+                    vx = -x * rr
+                    vy = -y * rr
+                    vz = -z * rr
+                for c in range(6):
+                    acc[c] = 0.0
+                _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vx, vy, vz, ks, shininess, acc, 0)
+            cbuf[0, j, i] = min(max(acc[0] * cbuf[0, j, i] + acc[3], 0.0), 1.0)
+            cbuf[1, j, i] = min(max(acc[1] * cbuf[1, j, i] + acc[4], 0.0), 1.0)
+            cbuf[2, j, i] = min(max(acc[2] * cbuf[2, j, i] + acc[5], 0.0), 1.0)
 
 
 @kernel
@@ -149,6 +165,9 @@ def _fast_mode(prog):
     if prog[P_SHADE] == SHADE_FACE:
         return FAST_FACE
     return FAST_CONST
+
+
+BAND = 16          # output rows shaded at a time (the general program's colour buffer holds one band)
 
 
 @kernel
@@ -165,8 +184,10 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
     cmap (256, 3) f4, texels (N, 4) u1, levels (V, 3) i8, mat (k, 4) f4
     material colours, mat_lv (k, 2) i8 each material's (first level, count),
     face_mat (m,) i4 each face's material.
+
+    A general program is evaluated in passes over a band of samples (base
+    colour, then light) into a colour buffer, which the resolve then reads.
     """
-    inv = 1.0 / (aa * aa)
     fast = _fast_mode(prog)
     lines = prog[P_LINES] == 1
     cv = prog[P_COLOR]
@@ -177,54 +198,70 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
     ln0 = np.float32(uni[U_LINE])
     ln1 = np.float32(uni[U_LINE + 1])
     ln2 = np.float32(uni[U_LINE + 2])
-    scratch = np.zeros(16)
-    rgb = np.zeros(3)
-    for jo in range(ny):
-        j = oy + jo
-        for io in range(nx):
-            i = ox + io
-            r = 0.0
-            g = 0.0
-            b = 0.0
-            for sj in range(sy0 + jo * aa, sy0 + jo * aa + aa):
-                for si in range(sx0 + io * aa, sx0 + io * aa + aa):
-                    p = prim[sj, si]
-                    if lines and lbuf[sj, si] >= 0.0:
-                        q = lbuf[sj, si]
-                        c0 = ln0 + q * (bg0 - ln0)
-                        c1 = ln1 + q * (bg1 - ln1)
-                        c2 = ln2 + q * (bg2 - ln2)
-                    elif p < 0:
-                        c0 = bg0
-                        c1 = bg1
-                        c2 = bg2
-                    elif fast == FAST_VARYINGS:
-                        c0 = vbuf[cv, sj, si]
-                        c1 = vbuf[cv + 1, sj, si]
-                        c2 = vbuf[cv + 2, sj, si]
-                    elif fast == FAST_FACE:
-                        src = face_b if (p & 1) == 1 else face_f
-                        f = p >> 1
-                        c0 = src[f, 0]
-                        c1 = src[f, 1]
-                        c2 = src[f, 2]
-                    elif fast == FAST_CONST:
-                        at = U_BACK if (p & 1) == 1 else U_FRONT
-                        c0 = np.float32(uni[at])
-                        c1 = np.float32(uni[at + 1])
-                        c2 = np.float32(uni[at + 2])
-                    else:
-                        _shade_sample(p, sj, si, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels,
-                                      mat, mat_lv, face_mat, scratch, rgb)
-                        c0 = np.float32(rgb[0])
-                        c1 = np.float32(rgb[1])
-                        c2 = np.float32(rgb[2])
-                    r += c0
-                    g += c1
-                    b += c2
-            out[j, i, 0] = _to_byte(r * inv)
-            out[j, i, 1] = _to_byte(g * inv)
-            out[j, i, 2] = _to_byte(b * inv)
+    inv = 1.0 / (aa * aa)
+    band = min(ny, BAND)
+    cbuf = np.zeros((3, band * aa if fast == FAST_GENERAL else 1, nx * aa if fast == FAST_GENERAL else 1),
+                    dtype=np.float32)
+    acc = np.zeros(12)
+    for b0 in range(0, ny, band):
+        nb = min(band, ny - b0)
+        r0 = sy0 + b0 * aa                             # the band's first sample row
+        if fast == FAST_GENERAL:
+            _base_pass(prim, vbuf, prog, uni, cmap, mat, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
+            if prog[P_BASE] == BASE_TEXTURE:
+                _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels,
+                              mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
+            _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, sx0, nb * aa, nx * aa, cbuf, acc)
+        for jo in range(b0, b0 + nb):
+            j = oy + jo
+            for io in range(nx):
+                i = ox + io
+                r = 0.0
+                g = 0.0
+                b = 0.0
+                for sj in range(sy0 + jo * aa, sy0 + jo * aa + aa):
+                    for si in range(sx0 + io * aa, sx0 + io * aa + aa):
+                        p = prim[sj, si]
+                        if lines and lbuf[sj, si] >= 0.0:
+                            q = lbuf[sj, si]
+                            c0 = ln0 + q * (bg0 - ln0)
+                            c1 = ln1 + q * (bg1 - ln1)
+                            c2 = ln2 + q * (bg2 - ln2)
+                        elif p < 0:
+                            c0 = bg0
+                            c1 = bg1
+                            c2 = bg2
+                        elif fast == FAST_VARYINGS:
+                            c0 = vbuf[cv, sj, si]
+                            c1 = vbuf[cv + 1, sj, si]
+                            c2 = vbuf[cv + 2, sj, si]
+                        elif fast == FAST_FACE:
+                            f = p >> 1
+                            if (p & 1) == 1:
+                                c0 = face_b[f, 0]
+                                c1 = face_b[f, 1]
+                                c2 = face_b[f, 2]
+                            else:
+                                c0 = face_f[f, 0]
+                                c1 = face_f[f, 1]
+                                c2 = face_f[f, 2]
+                        elif fast == FAST_CONST:
+                            at = U_BACK if (p & 1) == 1 else U_FRONT
+                            c0 = np.float32(uni[at])
+                            c1 = np.float32(uni[at + 1])
+                            c2 = np.float32(uni[at + 2])
+                        else:
+                            jl = sj - r0
+                            il = si - sx0
+                            c0 = cbuf[0, jl, il]
+                            c1 = cbuf[1, jl, il]
+                            c2 = cbuf[2, jl, il]
+                        r += c0
+                        g += c1
+                        b += c2
+                out[j, i, 0] = _to_byte(r * inv)
+                out[j, i, 1] = _to_byte(g * inv)
+                out[j, i, 2] = _to_byte(b * inv)
 
 
 @kernel

@@ -22,6 +22,8 @@ from .program import FILTER_NEAREST, FILTER_TRILINEAR, WRAP_REPEAT
 @kernel
 def _wrap(i, n, wrap):
     """Texel index i of a level n texels wide: GL_REPEAT or GL_CLAMP_TO_EDGE."""
+    if 0 <= i < n:                                     # the common case: no division
+        return i
     if wrap == WRAP_REPEAT:
         i = i % n
         return i + n if i < 0 else i
@@ -29,72 +31,94 @@ def _wrap(i, n, wrap):
 
 
 @kernel
-def _texel_add(texels, levels, lv, x, y, wrap, weight, acc):
-    """acc[0:4] += weight * texel (x, y) of level row lv (0..1 per channel)."""
-    base = levels[lv, 0]
-    w = levels[lv, 1]
-    h = levels[lv, 2]
-    k = base + _wrap(y, h, wrap) * w + _wrap(x, w, wrap)
-    f = weight * (1.0 / 255.0)
-    acc[0] += f * texels[k, 0]
-    acc[1] += f * texels[k, 1]
-    acc[2] += f * texels[k, 2]
-    acc[3] += f * texels[k, 3]
+def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_mat, r0, c0, hs, ws, cbuf):
+    """cbuf[:, j, i] *= the texel colour at each drawn sample (r0 + j, c0 + i) whose face's material
+    has a texture (mat_lv[m] = its first level row and level count; face_mat (m,) or (1,) i4).
 
-
-@kernel
-def _bilinear_add(texels, levels, lv, s, t, wrap, weight, acc):
-    """acc += weight * GL_LINEAR sample of level row lv at (s, t).
-
-    GL's arithmetic on GL's rows (counted from the bottom: row r_gl is image
-    row height - 1 - r_gl)."""
-    w = levels[lv, 1]
-    h = levels[lv, 2]
-    u = s * w - 0.5
-    v = t * h - 0.5
-    u0 = math.floor(u)
-    v0 = math.floor(v)
-    a = u - u0
-    b = v - v0
-    i = np.int64(u0)
-    j = h - 1 - np.int64(v0)                  # image row of GL row v0; GL row v0 + 1 is j - 1
-    _texel_add(texels, levels, lv, i, j, wrap, weight * (1.0 - a) * (1.0 - b), acc)
-    _texel_add(texels, levels, lv, i + 1, j, wrap, weight * a * (1.0 - b), acc)
-    _texel_add(texels, levels, lv, i, j - 1, wrap, weight * (1.0 - a) * b, acc)
-    _texel_add(texels, levels, lv, i + 1, j - 1, wrap, weight * a * b, acc)
-
-
-@kernel
-def _sample(texels, levels, first, count, s, t, dsdx, dtdx, dsdy, dtdy, filt, wrap, acc):
-    """acc[0:4] = the RGBA (0..1) of the texture whose levels are rows [first, first + count)
-    at (s, t); the derivatives (texture units per sample step) choose the mip level for
-    trilinear filtering (GL_LINEAR_MIPMAP_LINEAR)."""
-    for k in range(4):
-        acc[k] = 0.0
-    if not (math.isfinite(s) and math.isfinite(t)):
-        return
-    if filt == FILTER_NEAREST:
-        w = levels[first, 1]
-        h = levels[first, 2]
-        _texel_add(texels, levels, first, np.int64(math.floor(s * w)), h - 1 - np.int64(math.floor(t * h)),
-                   wrap, 1.0, acc)
-        return
-    lam = 0.0
-    if filt == FILTER_TRILINEAR and count > 1:
-        w = levels[first, 1]
-        h = levels[first, 2]
-        rx = math.sqrt((dsdx * w) ** 2 + (dtdx * h) ** 2)
-        ry = math.sqrt((dsdy * w) ** 2 + (dtdy * h) ** 2)
-        rho = max(rx, ry)
-        if rho > 1.0 and math.isfinite(rho):
-            lam = math.log2(rho)
-    if lam <= 0.0:
-        _bilinear_add(texels, levels, first, s, t, wrap, 1.0, acc)
-        return
-    d = min(lam, count - 1.0)
-    lo = int(math.floor(d))
-    f = d - lo
-    hi = min(lo + 1, count - 1)
-    _bilinear_add(texels, levels, first + lo, s, t, wrap, 1.0 - f, acc)
-    if f > 0.0:
-        _bilinear_add(texels, levels, first + hi, s, t, wrap, f, acc)
+    (s, t) are the varying planes ku, ku + 1; their derivatives per sample step the planes
+    kd .. kd + 3 (ds/dx, ds/dy, dt/dx, dt/dy), which choose the mip level for trilinear
+    filtering (GL_LINEAR_MIPMAP_LINEAR, rho = max(|(ds/dx, dt/dx)|, |(ds/dy, dt/dy)|) in
+    level-0 texels, lambda = log2 rho).  GL's arithmetic on GL's rows, counted from the
+    bottom: GL row r is image row h - 1 - r.  The loop does all the sampling itself: a
+    helper called per sample with the texture's arrays would take and drop their
+    reference counts every time.
+    """
+    per_face = face_mat.shape[0] > 1
+    inv = 1.0 / 255.0
+    for j in range(hs):
+        sj = r0 + j
+        for i in range(ws):
+            si = c0 + i
+            p = prim[sj, si]
+            if p < 0:
+                continue
+            m = face_mat[p >> 1] if per_face else 0
+            count = mat_lv[m, 1]
+            if count == 0:
+                continue
+            first = mat_lv[m, 0]
+            s = np.float64(vbuf[ku, sj, si])
+            t = np.float64(vbuf[ku + 1, sj, si])
+            if not (math.isfinite(s) and math.isfinite(t)):
+                cbuf[0, j, i] = 0.0
+                cbuf[1, j, i] = 0.0
+                cbuf[2, j, i] = 0.0
+                continue
+            # which levels, and their weights
+            lo = 0
+            hi = 0
+            f = 0.0
+            if filt == FILTER_TRILINEAR and count > 1:
+                w0 = levels[first, 1]
+                h0 = levels[first, 2]
+                dsdx = np.float64(vbuf[kd, sj, si]) * w0
+                dsdy = np.float64(vbuf[kd + 1, sj, si]) * w0
+                dtdx = np.float64(vbuf[kd + 2, sj, si]) * h0
+                dtdy = np.float64(vbuf[kd + 3, sj, si]) * h0
+                rho2 = max(dsdx * dsdx + dtdx * dtdx, dsdy * dsdy + dtdy * dtdy)
+                if rho2 > 1.0 and math.isfinite(rho2):
+                    d = min(0.5 * math.log2(rho2), count - 1.0)
+                    lo = int(math.floor(d))
+                    f = d - lo
+                    hi = min(lo + 1, count - 1)
+            r = 0.0
+            g = 0.0
+            b = 0.0
+            nlev = 2 if f > 0.0 else 1
+            for which in range(nlev):
+                lv = first + (lo if which == 0 else hi)
+                weight = ((1.0 - f) if which == 0 else f) * inv
+                base = levels[lv, 0]
+                w = levels[lv, 1]
+                h = levels[lv, 2]
+                if filt == FILTER_NEAREST:
+                    k = base + _wrap(h - 1 - np.int64(math.floor(t * h)), h, wrap) * w \
+                        + _wrap(np.int64(math.floor(s * w)), w, wrap)
+                    r += weight * texels[k, 0]
+                    g += weight * texels[k, 1]
+                    b += weight * texels[k, 2]
+                    continue
+                u = s * w - 0.5
+                v = t * h - 0.5
+                u0 = math.floor(u)
+                v0 = math.floor(v)
+                a = u - u0
+                bb = v - v0
+                i0 = _wrap(np.int64(u0), w, wrap)
+                i1 = _wrap(np.int64(u0) + 1, w, wrap)
+                j0 = _wrap(h - 1 - np.int64(v0), h, wrap) * w + base        # image row of GL row v0
+                j1 = _wrap(h - 2 - np.int64(v0), h, wrap) * w + base        # and of GL row v0 + 1
+                w00 = weight * (1.0 - a) * (1.0 - bb)
+                w10 = weight * a * (1.0 - bb)
+                w01 = weight * (1.0 - a) * bb
+                w11 = weight * a * bb
+                k00 = j0 + i0
+                k10 = j0 + i1
+                k01 = j1 + i0
+                k11 = j1 + i1
+                r += w00 * texels[k00, 0] + w10 * texels[k10, 0] + w01 * texels[k01, 0] + w11 * texels[k11, 0]
+                g += w00 * texels[k00, 1] + w10 * texels[k10, 1] + w01 * texels[k01, 1] + w11 * texels[k11, 1]
+                b += w00 * texels[k00, 2] + w10 * texels[k10, 2] + w01 * texels[k01, 2] + w11 * texels[k11, 2]
+            cbuf[0, j, i] = np.float32(cbuf[0, j, i] * r)
+            cbuf[1, j, i] = np.float32(cbuf[1, j, i] * g)
+            cbuf[2, j, i] = np.float32(cbuf[2, j, i] * b)

@@ -8,7 +8,10 @@ same (shared, noisy) machine, alternating, and print ratios.
   context (moderngl).  ``draw_mesh`` is the same work as surfcli's "raster"
   stage (transform, clip, triangle setup, z-buffered rasterization and a
   Gouraud fill of per-vertex colours); ``fill_layers`` measures raw
-  depth-tested fill rate.
+  depth-tested fill rate.  ``phong_scene`` runs surfcli's lighting model
+  (``surfcli/kernels/lighting.py``) per fragment in GLSL; ``texture_scene``
+  draws a textured mesh from surfcli's own mip pyramid (unlit, or Gouraud
+  with the same model per vertex).
 * :func:`run_process` / :func:`run_once` - whole-process wall time and peak RSS
   of a child (gnuplot, a ``python -c`` matplotlib script, the ``surfcli`` CLI).
 * :func:`gnuplot_cmd` / :func:`matplotlib_cmd` - the same function plot as
@@ -346,11 +349,470 @@ class Llvmpipe:
         res.extra["order"] = order
         return res
 
+    # -- surfcli's lighting model and textures ------------------------------
+
+    def _program(self, key: str, vertex_shader: str, fragment_shader: str):
+        """Compile a shader pair once per context (cached by `key`)."""
+        progs = self.__dict__.setdefault("_progs", {})
+        if key not in progs:
+            progs[key] = self.ctx.program(vertex_shader=vertex_shader, fragment_shader=fragment_shader)
+        return progs[key]
+
+    def phong_scene(self, vertices_world, normals_world, faces, view, projection, lights_eye,
+                    front, back, ks: float, shininess: float, width: int, height: int,
+                    ortho: bool = False, background=(0.0, 0.0, 0.0)) -> "ShadedGLScene":
+        """The lighting model per fragment (Phong shading, Blinn-Phong highlights), as GLSL.
+
+        lights_eye: (L, 12) eye-space light table (``surfcli.shading.eye_space_table``);
+        front / back: the outer / inner side's base colour c0 (3,);
+        ks, shininess: KS and P.  Vertex normals (unit, outer side) and
+        eye-space positions are interpolated perspective-correctly; each
+        fragment renormalises the normal and flips it on back faces
+        (``gl_FrontFacing``).  See :data:`_PHONG_FS`.
+        """
+        prog = self._program("phong", _PHONG_VS, _PHONG_FS)
+        uniforms = _view_uniforms(view, projection)
+        uniforms.update(_light_uniforms(prog, lights_eye, ks, shininess, ortho))
+        uniforms["u_front"] = _vec_bytes(front, 3)
+        uniforms["u_back"] = _vec_bytes(back, 3)
+        ctx = self.ctx
+        vbo = ctx.buffer(_f32(vertices_world, 3).tobytes())
+        nbo = ctx.buffer(_f32(normals_world, 3).tobytes())
+        ibo = ctx.buffer(np.ascontiguousarray(faces, dtype=np.uint32).tobytes())
+        vao = ctx.vertex_array(prog, [(vbo, "3f", "in_pos"), (nbo, "3f", "in_nrm")],
+                               index_buffer=ibo, index_element_size=4)
+        return ShadedGLScene(self, prog, vao, width, height, (vbo, nbo, ibo), uniforms=uniforms,
+                             background=background)
+
+    def mip_texture(self, texels, levels, filter: str = "trilinear", wrap: str = "repeat"):
+        """A GL texture holding exactly the given mip levels (surfcli's pyramid).
+
+        texels (N, 4) uint8 and levels (L, 3) rows (offset, width, height),
+        every level row-major with row 0 = the top of the image
+        (``surfcli.texture.pyramid``); given only level 0, GL's
+        ``glGenerateMipmap`` makes the others.  GL's row 0 is the bottom, so each
+        level is uploaded upside down: GL row r of a level h high is image
+        row h - 1 - r, which is how surfcli samples too.  The level sizes
+        are GL's (max(1, w // 2) x max(1, h // 2), down to 1x1), so the
+        texture is mipmap-complete.  filter: "nearest" (GL_NEAREST),
+        "bilinear" (GL_LINEAR), "trilinear" (GL_LINEAR_MIPMAP_LINEAR
+        minification, GL_LINEAR magnification); wrap: "repeat" or "clamp".
+        """
+        import moderngl
+        texels = np.ascontiguousarray(texels, dtype=np.uint8)
+        levels = np.asarray(levels, dtype=np.int64).reshape(-1, 3)
+
+        def level(k):
+            off, w, h = (int(x) for x in levels[k])
+            return texels[off:off + w * h].reshape(h, w, 4)[::-1].tobytes(), (w, h)
+
+        data, size = level(0)
+        tex = self.ctx.texture(size, 4, data, alignment=1)
+        if len(levels) == 1:
+            tex.build_mipmaps()                          # one level given: GL makes the rest (glGenerateMipmap)
+        else:
+            tex.build_mipmaps(0, len(levels) - 1)       # allocates levels 1..L-1 (overwritten next)
+            for k in range(1, len(levels)):
+                data, size = level(k)
+                if (max(1, tex.width >> k), max(1, tex.height >> k)) != size:
+                    raise ValueError(f"mip level {k} is {size}, not GL's size for a {tex.size} texture")
+                tex.write(data, level=k, alignment=1)
+        filters = {"nearest": (moderngl.NEAREST, moderngl.NEAREST),
+                   "bilinear": (moderngl.LINEAR, moderngl.LINEAR),
+                   "trilinear": (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)}
+        tex.filter = filters[filter]
+        tex.repeat_x = tex.repeat_y = (wrap == "repeat")
+        tex.anisotropy = 1.0                         # GL's isotropic LOD, as surfcli
+        return tex
+
+    def texture_scene(self, vertices_world, uv, faces, view, projection, texels, levels, material_rgb,
+                      width: int, height: int, filter: str = "trilinear", wrap: str = "repeat",
+                      normals_world=None, lights_eye=None, ks: float = 0.0, shininess: float = 1.0,
+                      ortho: bool = False, background=(0.0, 0.0, 0.0)) -> "ShadedGLScene":
+        """A mesh with one texture: c0 = texel x material colour.
+
+        uv (n, 2) OBJ/GL convention (t up).  Without lights the fragment's
+        colour is c0 (``--shade none``).  With `normals_world` and
+        `lights_eye` it is Gouraud as surfcli does it for a base colour that
+        varies per sample: the vertex shader evaluates the lighting model at
+        each vertex for both sides and clamps D and S to [0, 1]; the fragment
+        takes the visible side's interpolated D and S and writes
+        clamp(D c0 + S) (OpenGL's separate specular colour).
+        """
+        lit = lights_eye is not None
+        if lit and normals_world is None:
+            raise ValueError("a lit texture scene needs normals_world")
+        key = "texture_lit" if lit else "texture"
+        defines = "#define LIT\n" if lit else ""
+        prog = self._program(key, _TEXTURE_VS.replace("//DEFINES\n", defines),
+                             _TEXTURE_FS.replace("//DEFINES\n", defines))
+        uniforms = _view_uniforms(view, projection)
+        uniforms["u_mat"] = _vec_bytes(material_rgb, 3)
+        uniforms["u_tex"] = np.int32(0).tobytes()
+        if lit:
+            uniforms.update(_light_uniforms(prog, lights_eye, ks, shininess, ortho))
+        ctx = self.ctx
+        tex = self.mip_texture(texels, levels, filter, wrap)
+        vbo = ctx.buffer(_f32(vertices_world, 3).tobytes())
+        tbo = ctx.buffer(_f32(uv, 2).tobytes())
+        ibo = ctx.buffer(np.ascontiguousarray(faces, dtype=np.uint32).tobytes())
+        content = [(vbo, "3f", "in_pos"), (tbo, "2f", "in_uv")]
+        buffers = [vbo, tbo, ibo]
+        if lit:
+            nbo = ctx.buffer(_f32(normals_world, 3).tobytes())
+            content.append((nbo, "3f", "in_nrm"))
+            buffers.append(nbo)
+        vao = ctx.vertex_array(prog, content, index_buffer=ibo, index_element_size=4)
+        return ShadedGLScene(self, prog, vao, width, height, tuple(buffers), uniforms=uniforms,
+                             textures=(tex,), background=background)
+
     def release(self):
         try:
             self.ctx.release()
         except Exception:
             pass
+
+
+class ShadedGLScene(GLScene):
+    """A :class:`GLScene` with its own uniforms, textures and clear colour.
+
+    Programs are shared per context, so the scene keeps its uniform values
+    and sets them (and binds its textures to units 0, 1, ...) before every
+    draw, outside the timed part.  Timed, as for :class:`GLScene`: clear
+    colour + depth, one indexed draw call, ``ctx.finish()``.
+    """
+
+    def __init__(self, peer, program, vao, width, height, buffers, uniforms=None, textures=(),
+                 background=(0.0, 0.0, 0.0)):
+        super().__init__(peer, program, vao, width, height, buffers)
+        self.uniforms = dict(uniforms or {})
+        self.textures = tuple(textures)
+        self.background = tuple(float(c) for c in background[:3])
+
+    def draw_once(self) -> float:
+        import moderngl
+        ctx = self.ctx
+        for name, data in self.uniforms.items():
+            if name in self.prog:                  # the compiler may drop an unused uniform
+                self.prog[name].write(data)
+        for unit, tex in enumerate(self.textures):
+            tex.use(unit)
+        self.fbo.use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
+        ctx.depth_func = "<"
+        t0 = time.perf_counter()
+        self.fbo.clear(*self.background, 1.0, depth=1.0)
+        self.vao.render(moderngl.TRIANGLES)
+        ctx.finish()
+        return time.perf_counter() - t0
+
+    def release(self):
+        super().release()
+        for tex in self.textures:
+            try:
+                tex.release()
+            except Exception:
+                pass
+
+
+# The lighting model of surfcli/kernels/lighting.py (_light_sum), in GLSL, for
+# a point x (eye space) with the unit normal n of its visible side and the unit
+# vector v toward the eye.  Lights come as the eye-space light table, one
+# uniform array per column group (rows: kind, I0, r, g, b, ex, ey, ez, px, py,
+# pz, min_distance):
+#   kind 0 ambient:        D += I0 c
+#   kind 1 directional:    e = dir,            I = I0
+#   kind 2 point:          e = (p - x) / d,    I = I0 / d^2,  d^2 >= min_distance^2
+#   kind 3 parallel-point: e = dir, d = <p - x, e>, I = I0 / d^2 (d >= min_distance), none for d <= 0
+# and for the lamps, when <e, n> > 0:
+#   D += I c <e, n>
+#   S += I c KS max(0, <n, h>)^P,  h = normalize(e + v)
+MAX_GL_LIGHTS = 16
+
+_LIGHT_GLSL = """
+const int MAXL = %d;
+uniform int u_nlights;
+uniform int u_kind[MAXL];
+uniform float u_i0[MAXL];
+uniform vec3 u_lcol[MAXL];
+uniform vec3 u_ldir[MAXL];
+uniform vec3 u_lpos[MAXL];
+uniform float u_lmin[MAXL];
+uniform float u_ks;
+uniform float u_shininess;
+uniform int u_ortho;
+
+vec3 toward_eye(vec3 x) {                  // v: unit vector from x toward the eye
+    if (u_ortho == 1) return vec3(0.0, 0.0, 1.0);
+    float r = length(x);
+    return r > 0.0 ? -x / r : vec3(0.0);
+}
+
+void light_sum(vec3 x, vec3 n, vec3 v, out vec3 D, out vec3 S) {
+    D = vec3(0.0);
+    S = vec3(0.0);
+    for (int i = 0; i < u_nlights; ++i) {
+        vec3 c = u_lcol[i];
+        float i0 = u_i0[i];
+        int kind = u_kind[i];
+        if (kind == 0) {                   // ambient
+            D += i0 * c;
+            continue;
+        }
+        float dmin = max(u_lmin[i], 1e-30);
+        vec3 e;
+        float I;
+        if (kind == 1) {                   // directional
+            e = u_ldir[i];
+            I = i0;
+        } else if (kind == 2) {            // point: inverse-square falloff
+            vec3 t = u_lpos[i] - x;
+            float d2 = max(dot(t, t), dmin * dmin);
+            float d = sqrt(d2);
+            e = t / d;
+            I = i0 / d2;
+        } else {                           // parallel-point: falloff with the distance to the plane
+            e = u_ldir[i];
+            float d = dot(u_lpos[i] - x, e);
+            if (d <= 0.0) continue;
+            d = max(d, dmin);
+            I = i0 / (d * d);
+        }
+        float s = I * dot(e, n);
+        if (s > 0.0) {
+            D += s * c;
+            if (u_ks > 0.0) {
+                vec3 h = e + v;
+                float hn = length(h);
+                if (hn > 0.0) {
+                    float ch = dot(n, h) / hn;
+                    if (ch > 0.0) S += (I * u_ks * pow(ch, u_shininess)) * c;
+                }
+            }
+        }
+    }
+}
+""" % MAX_GL_LIGHTS
+
+_PHONG_VS = """
+#version 330
+uniform mat4 u_pv;          // projection * view (world -> clip)
+uniform mat4 u_view;        // world -> eye
+in vec3 in_pos;
+in vec3 in_nrm;
+smooth out vec3 v_pos;      // eye space
+smooth out vec3 v_nrm;      // eye space, outer side, not unit after interpolation
+void main() {
+    gl_Position = u_pv * vec4(in_pos, 1.0);
+    v_pos = (u_view * vec4(in_pos, 1.0)).xyz;
+    v_nrm = mat3(u_view) * in_nrm;
+}
+"""
+
+_PHONG_FS = """
+#version 330
+""" + _LIGHT_GLSL + """
+uniform vec3 u_front;       // c0 of the outer side
+uniform vec3 u_back;        // c0 of the inner side
+smooth in vec3 v_pos;
+smooth in vec3 v_nrm;
+out vec4 f_color;
+void main() {
+    float len = length(v_nrm);
+    vec3 n = len > 0.0 ? v_nrm / len : vec3(0.0);   // renormalised interpolated normal
+    vec3 c0 = u_front;
+    if (!gl_FrontFacing) {                          // the inner side is visible: n_s = -n
+        n = -n;
+        c0 = u_back;
+    }
+    vec3 D, S;
+    light_sum(v_pos, n, toward_eye(v_pos), D, S);
+    f_color = vec4(clamp(D * c0 + S, 0.0, 1.0), 1.0);
+}
+"""
+
+_TEXTURE_VS = """
+#version 330
+//DEFINES
+uniform mat4 u_pv;
+uniform mat4 u_view;
+in vec3 in_pos;
+in vec2 in_uv;
+smooth out vec2 v_uv;
+#ifdef LIT
+""" + _LIGHT_GLSL + """
+in vec3 in_nrm;
+smooth out vec3 v_df;       // clamped D and S of the outer side
+smooth out vec3 v_sf;
+smooth out vec3 v_db;       // and of the inner side (normal -n)
+smooth out vec3 v_sb;
+#endif
+void main() {
+    gl_Position = u_pv * vec4(in_pos, 1.0);
+    v_uv = in_uv;
+#ifdef LIT
+    vec3 x = (u_view * vec4(in_pos, 1.0)).xyz;
+    vec3 n = normalize(mat3(u_view) * in_nrm);
+    vec3 v = toward_eye(x);
+    vec3 D, S;
+    light_sum(x, n, v, D, S);
+    v_df = clamp(D, 0.0, 1.0);
+    v_sf = clamp(S, 0.0, 1.0);
+    light_sum(x, -n, v, D, S);
+    v_db = clamp(D, 0.0, 1.0);
+    v_sb = clamp(S, 0.0, 1.0);
+#endif
+}
+"""
+
+_TEXTURE_FS = """
+#version 330
+//DEFINES
+uniform sampler2D u_tex;
+uniform vec3 u_mat;         // the material's colour factor (MTL Kd)
+smooth in vec2 v_uv;
+#ifdef LIT
+smooth in vec3 v_df;
+smooth in vec3 v_sf;
+smooth in vec3 v_db;
+smooth in vec3 v_sb;
+#endif
+out vec4 f_color;
+void main() {
+    vec3 c0 = texture(u_tex, v_uv).rgb * u_mat;
+#ifdef LIT
+    vec3 D = gl_FrontFacing ? v_df : v_db;
+    vec3 S = gl_FrontFacing ? v_sf : v_sb;
+    f_color = vec4(clamp(D * c0 + S, 0.0, 1.0), 1.0);
+#else
+    f_color = vec4(c0, 1.0);
+#endif
+}
+"""
+
+
+def _f32(a, cols: int) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    if a.ndim != 2 or a.shape[1] != cols:
+        raise ValueError(f"expected an (n, {cols}) array, got {a.shape}")
+    return a
+
+
+def _vec_bytes(v, n: int) -> bytes:
+    return np.ascontiguousarray(np.asarray(v, dtype=np.float64).reshape(-1)[:n], dtype=np.float32).tobytes()
+
+
+def _view_uniforms(view, projection) -> dict:
+    view = np.asarray(view, dtype=np.float64)
+    pv = np.asarray(projection, dtype=np.float64) @ view
+    return {"u_pv": gl_mat4_bytes(pv), "u_view": gl_mat4_bytes(view)}
+
+
+def _light_uniforms(prog, table, ks: float, shininess: float, ortho: bool) -> dict:
+    """Uniform bytes of the light arrays of :data:`_LIGHT_GLSL` from an (L, 12) light table.
+
+    Each array is written for the length the linked program reports (padded
+    with zeros), and only for the uniforms it kept."""
+    table = np.asarray(table, dtype=np.float64).reshape(-1, 12)
+    if len(table) > MAX_GL_LIGHTS:
+        raise ValueError(f"at most {MAX_GL_LIGHTS} lights in the GLSL peer, got {len(table)}")
+    columns = {"u_kind": (table[:, 0:1], np.int32), "u_i0": (table[:, 1:2], np.float32),
+               "u_lcol": (table[:, 2:5], np.float32), "u_ldir": (table[:, 5:8], np.float32),
+               "u_lpos": (table[:, 8:11], np.float32), "u_lmin": (table[:, 11:12], np.float32)}
+    out = {"u_nlights": np.int32(len(table)).tobytes(), "u_ks": np.float32(ks).tobytes(),
+           "u_shininess": np.float32(shininess).tobytes(), "u_ortho": np.int32(1 if ortho else 0).tobytes()}
+    for name, (cols, dtype) in columns.items():
+        if name not in prog:
+            continue
+        length = max(1, int(getattr(prog[name], "array_length", 1)))
+        a = np.zeros((length, cols.shape[1]), dtype=dtype)
+        k = min(length, len(cols))
+        a[:k] = np.rint(cols[:k]) if dtype is np.int32 else cols[:k]
+        out[name] = a.tobytes()
+    return out
+
+
+def default_rig_eye() -> np.ndarray:
+    """A stand-in for surfcli's default lights as an eye-space (3, 12) light table.
+
+    For runs without surfcli (``--peer-only``): ambient 0.25, a key light
+    from dir (-0.4, 0.6, 1) with I0 0.7 and a fill light from (1, -0.2, 0.6)
+    with I0 0.25, all white (surfcli.shading.default_lights).  With surfcli
+    the benchmarks take the table the render itself used instead.
+    """
+    def row(kind, i0, d=(0.0, 0.0, 0.0)):
+        d = np.asarray(d, dtype=np.float64)
+        n = np.linalg.norm(d)
+        return [kind, i0, 1.0, 1.0, 1.0, *(d / n if n else d), 0.0, 0.0, 0.0, 0.0]
+    return np.array([row(0, 0.25), row(1, 0.7, (-0.4, 0.6, 1.0)), row(1, 0.25, (1.0, -0.2, 0.6))])
+
+
+def kernels_line() -> str:
+    """Which machine code surfcli's kernels run from ("aot", or "jit" and why), for the output."""
+    try:
+        from surfcli.kernels import registry
+        ns = registry.get()
+    except Exception as exc:
+        return f"kernels: unknown ({type(exc).__name__}: {exc})"
+    reason = getattr(ns, "reason", "")
+    return f"kernels: {getattr(ns, 'kind', '?')}" + (f" ({reason})" if reason else "")
+
+
+def image_agreement(ours_rgb, ours_cov, peer_rgb, peer_cov) -> tuple[dict, np.ndarray | None]:
+    """How far two renderings of the same scene agree: (stats, difference image).
+
+    ours_rgb / peer_rgb (H, W, 3) uint8, ours_cov / peer_cov (H, W) bool
+    (drawn pixels).  stats: ``coverage_iou`` (of the drawn pixels), the
+    covered pixel counts, and for the pixels both drew -- all of them
+    (``colour_diff_all``) and the interior ones, drawn by both in the whole
+    3x3 neighbourhood (``colour_diff_interior``: silhouette pixels, where the
+    rasterizers may pick different triangles, left out) -- the mean
+    |difference| per channel (of 255), the 99th percentile and maximum of each
+    pixel's largest channel difference, and the fractions of pixels off by
+    more than 2 and more than 8.  The image is that largest difference times
+    16 as grey (black where not both drew), or None when nothing overlaps.
+    """
+    ours_cov = np.asarray(ours_cov, dtype=bool)
+    peer_cov = np.asarray(peer_cov, dtype=bool)
+    both = ours_cov & peer_cov
+    union = ours_cov | peer_cov
+    stats = {"coverage_iou": float(both.sum() / max(union.sum(), 1)),
+             "ours_covered_px": int(ours_cov.sum()), "peer_covered_px": int(peer_cov.sum())}
+    if not both.any():
+        return stats, None
+    full = np.abs(np.asarray(ours_rgb).astype(np.int16) - np.asarray(peer_rgb).astype(np.int16))
+    diff = full.max(axis=2)                 # each pixel's largest channel difference
+    h, w = both.shape
+    pad = np.pad(both, 1)
+    interior = np.ones_like(both)
+    for dy in range(3):
+        for dx in range(3):
+            interior &= pad[dy:dy + h, dx:dx + w]
+    for label, mask in (("all", both), ("interior", interior)):
+        if not mask.any():
+            continue
+        px = diff[mask]
+        stats[f"colour_diff_{label}"] = {
+            "pixels": int(mask.sum()), "mean": float(full[mask].mean()), "p99": float(np.percentile(px, 99)),
+            "max": int(px.max()), "over_2": float((px > 2).mean()), "over_8": float((px > 8).mean())}
+    image = np.clip(diff * 16, 0, 255).astype(np.uint8)
+    image[~both] = 0
+    return stats, np.repeat(image[:, :, None], 3, axis=2)
+
+
+def agreement_lines(stats: dict) -> list[str]:
+    """The lines a benchmark prints for :func:`image_agreement`'s stats."""
+    lines = [f"covered pixels: ours {stats['ours_covered_px']:,}, llvmpipe {stats['peer_covered_px']:,}; "
+             f"coverage IoU {stats['coverage_iou']:.4f}"]
+    for label in ("all", "interior"):
+        r = stats.get(f"colour_diff_{label}")
+        if r:
+            lines.append(f"|colour difference| where both drew ({label}, {r['pixels']:,} px): "
+                         f"mean {r['mean']:.3f}/255, 99th percentile {r['p99']:.0f}, max {r['max']}; "
+                         f"pixels off by > 2: {r['over_2']:.3%}, by > 8: {r['over_8']:.3%}")
+    return lines
 
 
 def fill_layer_geometry(n_layers: int, order: str = "back_to_front"):

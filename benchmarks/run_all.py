@@ -1,7 +1,10 @@
-"""Run the peer self-check and the three benchmarks, then print one Markdown summary.
+"""Run the peer self-check and the benchmarks, then print one Markdown summary.
 
-    python benchmarks/run_all.py [--threads N] [--mesh PATH] [--no-matplotlib-1000]
-                                 [--peer-only] [--full]
+    python benchmarks/run_all.py [--threads N] [--mesh PATH] [--texture-mesh fuze|capsule|PATH]
+                                 [--no-matplotlib-1000] [--peer-only] [--full]
+
+The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill and
+bench_process.
 
 Each benchmark runs in its own process (so one's memory or JIT state does not
 affect the next) with modest repeats (``--full``: the scripts' defaults), and
@@ -31,6 +34,7 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--mesh", type=Path, default=common.DEFAULT_MESH)
+    ap.add_argument("--texture-mesh", default="fuze", help="bench_texture --mesh: fuze, capsule or a path")
     ap.add_argument("--no-matplotlib-1000", action="store_true")
     ap.add_argument("--peer-only", action="store_true", help="skip surfcli in every benchmark")
     ap.add_argument("--kernel", action="store_true",
@@ -63,7 +67,49 @@ def _last_line(text) -> str:
     return lines[-1] if lines else ""
 
 
-def summary(raster: dict, fill: dict, proc: dict, info: dict, threads) -> str:
+def phong_rows(phong: dict) -> list[str]:
+    """Table rows of bench_phong: the raster stage and the whole call against llvmpipe's GLSL shader."""
+    if not phong:
+        return []
+    ntri = phong.get("triangles")
+    size = phong.get("size", "1920x1080").replace("x", "×")
+    what = (f"Phong + Blinn-Phong specular (KS {phong.get('specular', 0.3):g}, P {phong.get('shininess', 40):g}): "
+            f"bunny subdivided 3× ({ntri:,} triangles), {size}" if ntri else "Phong")
+    if phong.get("camera") == "own":
+        what += " (the benchmark's own camera)"
+    peer = "llvmpipe, same model in GLSL"
+    pfig = fmt(phong.get("peer_mtri_s"), ".2f", " Mtri/s")
+    rows = []
+    for stage, key, rk in (("raster stage (fill + per-sample shading)", "ours_raster_mtri_s", "ratio_raster"),
+                           ("whole `render_mesh` call", "ours_call_mtri_s", "ratio_call")):
+        rows.append(f"| {what} — {stage} | {fmt(phong.get(key), '.2f', ' Mtri/s')} "
+                    f"| {peer} | {pfig} | {ratio(phong.get(rk))} | |")
+    return rows
+
+
+def texture_rows(texture: dict) -> list[str]:
+    """Table rows of bench_texture: per shade mode, the raster stage and the whole render_file call."""
+    rows = []
+    size = texture.get("size", "1920x1080").replace("x", "×")
+    ntri = texture.get("triangles")
+    mesh = f"`{texture.get('mesh', '?')}`" + (f" ({ntri:,} triangles" if ntri else "") + \
+        (f", {texture['texture_size'].replace('x', '×')} texture)" if texture.get("texture_size") else
+         (")" if ntri else ""))
+    for shade, r in (texture.get("shades") or {}).items():
+        what = f"Texture: {mesh}, {size}, {texture.get('filter', 'trilinear')}, shade {shade}"
+        if texture.get("camera") == "own":
+            what += " (the benchmark's own camera)"
+        pfig = fmt(None if r.get("peer_s") is None else r["peer_s"] * 1e3, ".1f", " ms")
+        for stage, key, rk in (("raster stage", "ours_raster_s", "ratio_raster"),
+                               ("whole `render_file` call (with loading)", "ours_call_s", "ratio_call")):
+            ours = r.get(key)
+            rows.append(f"| {what} — {stage} | {fmt(None if ours is None else ours * 1e3, '.1f', ' ms')} "
+                        f"| llvmpipe | {pfig} | {ratio(r.get(rk))} | |")
+    return rows
+
+
+def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: dict | None = None,
+            texture: dict | None = None) -> str:
     lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
              "|---|---|---|---|---|---|"]
     ntri = raster.get("triangles")
@@ -80,6 +126,8 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads) -> str:
         lines.append(f"| {what} — whole `render_mesh` call | {fmt(raster.get('ours_call_mtri_s'), '.2f', ' Mtri/s')} "
                      f"| llvmpipe | {fmt(raster.get('peer_mtri_s'), '.2f', ' Mtri/s')} "
                      f"| {ratio(raster.get('ratio_call'))} | |")
+    lines += phong_rows(phong or {})
+    lines += texture_rows(texture or {})
     if fill:
         fsize = fill.get("size", "1920x1080").replace("x", "×")
         case = "back to front, every layer passes (worst case)" if fill.get("order") == "back_to_front" \
@@ -116,7 +164,8 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads) -> str:
         f"surfcli {info.get('surfcli', 'n/a')}, commit {info.get('commit', 'n/a')}, run {info['date']}.",
     ]
     skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
-               for d in (raster, fill, proc) for k, v in d.items() if k.endswith("_skipped")]
+               for d in (raster, phong or {}, texture or {}, fill, proc)
+               for k, v in d.items() if k.endswith("_skipped")]
     if skipped:
         notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
     return "\n".join(lines + notes)
@@ -134,6 +183,8 @@ def main(argv=None) -> int:
         modest = [] if args.full else ["--repeats", "5"]
         raster = run_bench("bench_raster.py", modest + common_opts + ["--mesh", str(args.mesh)]
                            + (["--kernel"] if args.kernel else []), tmp)
+        phong = run_bench("bench_phong.py", modest + common_opts + ["--mesh", str(args.mesh)], tmp)
+        texture = run_bench("bench_texture.py", modest + common_opts + ["--mesh", str(args.texture_mesh)], tmp)
         fill = run_bench("bench_fill.py", modest + common_opts, tmp)
         pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
         popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
@@ -151,7 +202,7 @@ def main(argv=None) -> int:
     if mod is not None:
         info["surfcli"] = getattr(mod, "__version__", "?")
     print("\n\n## Summary (Markdown)\n")
-    print(summary(raster, fill, proc, info, args.threads))
+    print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture))
     return 0
 
 

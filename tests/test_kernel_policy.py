@@ -62,3 +62,22 @@ def test_jit_kernels_compile_into_the_fallback_folder(tmp_path):
     cached = list((tmp_path / "surfcli" / "numba").rglob("*.nbi"))
     assert cached, "no Numba index file in the fallback cache folder"
     assert surfcli.__version__
+
+
+def test_stale_cache_is_dropped_when_a_kernel_source_changes(monkeypatch, tmp_path):
+    """Numba checks a cached kernel against its own file only; the package drops its whole
+    cache when the hash of the kernel sources differs from the one stored beside it."""
+    cache = tmp_path / "cache"
+    folder = cache / "kernels_abc"                      # Numba's <source folder>_<hash> layout
+    folder.mkdir(parents=True)
+    for name in ("fill._draw_tiles-1.py311.nbi", "shade._base_pass-2.py311.1.nbc", "other.f-1.py311.nbi"):
+        (folder / name).write_text("x")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    (cache / kernels.STAMP).write_text("12345")         # another version's sources
+    kernels._drop_stale_cache.__wrapped__()
+    assert sorted(p.name for p in folder.iterdir()) == ["other.f-1.py311.nbi"]
+    from surfcli.kernels.aot import source_hash
+    assert (cache / kernels.STAMP).read_text() == str(source_hash())
+    (folder / "fill._draw_tiles-1.py311.nbi").write_text("x")
+    kernels._drop_stale_cache.__wrapped__()             # same sources: kept
+    assert (folder / "fill._draw_tiles-1.py311.nbi").exists()

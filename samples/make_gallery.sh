@@ -28,3 +28,12 @@ surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden z
 surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden painter $S -o hidden-painter.png
 surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden none $S -o hidden-none.png
 surfcli param "$T" "$T2" "$T3" $TR --back-color orange --elevation 40 --hidden none --cull back $S -o hidden-none-cull-back.png
+# per-pixel shading, colour maps and textures (issue 9)
+surfcli render meshes/bunny.ply --shade phong --specular 0.6 --shininess 30 --color "#b0b8c8" $S -o render-bunny-phong.png
+surfcli plot "sin(x)*cos(y)" --colormap viridis --shade phong $S -o plot-colormap.png
+surfcli plot "5*besj0(hypot(x,y))" --x -12:12 --y -12:12 --grid 200x200 --colormap gnuplot --elevation 35 $S -o plot-gnuplot-palette.png
+surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi --colormap turbo --color-by "v" --shade phong $S -o param-torus-colormap.png
+surfcli render meshes/fuze.obj --shade phong $S -o render-fuze.png
+surfcli render meshes/capsule.obj --azimuth 30 --elevation 15 $S -o render-capsule.png
+surfcli render meshes/Duck.glb --shade phong $S -o render-duck-texture.png
+surfcli plot "sin(x)*cos(y)" --texture meshes/capsule0.jpg --shade phong $S -o plot-texture.png

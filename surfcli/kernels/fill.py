@@ -112,6 +112,53 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
 
 
 @kernel
+def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, drow, prow, s, t, sx, sy, tx, ty, test,
+             wdepth):
+    """Depth-test columns [i0, i1) of one row and write depth, primitive id, two
+    perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw) (texture
+    coordinates) and their screen derivatives da/dx = (d_k - a dw) / Wq,
+    da/dy = (j_k - a wj) / Wq, Wq = wc + i dw: the fill of a textured surface
+    in one loop (the general path makes five passes over the row).  Every
+    sample passes when test is False; the depth is kept when wdepth is False.
+    """
+    always = not test
+    d = drow[i0:i1]
+    p = prow[i0:i1]
+    ss = s[i0:i1]
+    ts = t[i0:i1]
+    sxs = sx[i0:i1]
+    sys_ = sy[i0:i1]
+    txs = tx[i0:i1]
+    tys = ty[i0:i1]
+    z0 = zc + i0 * dz
+    w0 = wc + i0 * dw
+    b0 = c0 + i0 * d0
+    b1 = c1 + i0 * d1
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        m = (zf < old) | always
+        d[k] = zf if (m & wdepth) else old
+        po = p[k]
+        p[k] = pid if m else po
+        wv = 1.0 / (w0 + k * dw)
+        a0 = (b0 + k * d0) * wv
+        a1 = (b1 + k * d1) * wv
+        o = ss[k]
+        ss[k] = np.float32(a0) if m else o
+        o = ts[k]
+        ts[k] = np.float32(a1) if m else o
+        o = sxs[k]
+        sxs[k] = np.float32((d0 - a0 * dw) * wv) if m else o
+        o = sys_[k]
+        sys_[k] = np.float32((j0 - a0 * wj) * wv) if m else o
+        o = txs[k]
+        txs[k] = np.float32((d1 - a1 * dw) * wv) if m else o
+        o = tys[k]
+        tys[k] = np.float32((j1 - a1 * wj) * wv) if m else o
+
+
+@kernel
 def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow, test, wdepth, wcolor):
     """Depth-test columns [i0, i1) of one row (every sample passes when test is
     False), write the depth (if wdepth) and primitive id (if wcolor) where it
@@ -392,7 +439,13 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 zc = zr - lbx0 * z_di
                 # the same span code whatever the operation, so the painter's
                 # order draws the z-buffer's bits
-                if K == 3 and nd == 0 and wdepth and wcolor:
+                if K == 2 and nd == 2 and wcolor:
+                    # texture coordinates and their derivatives (a textured surface), in one loop
+                    wc = wr - lbx0 * w_di
+                    _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
+                             a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], drow, prow, vbuf[0, jl], vbuf[1, jl],
+                             vbuf[2, jl], vbuf[3, jl], vbuf[4, jl], vbuf[5, jl], test, wdepth)
+                elif K == 3 and nd == 0 and wdepth and wcolor:
                     # the common case (Gouraud colours), fused into one loop
                     wc = wr - lbx0 * w_di
                     _span3(i0, i1, pid, zc, z_di, wc, w_di,

@@ -167,6 +167,57 @@ def _fast_mode(prog):
     return FAST_CONST
 
 
+@kernel
+def _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, c0, ny, nx, out, oy, ox):
+    """_shade_resolve's resolve for one sample per pixel and no lines: sample (r0 + j, c0 + i)
+    is pixel (oy + j, ox + i), one loop per kind of program (the same values as the general
+    resolve: a single sample's mean is itself)."""
+    bg0 = _to_byte(np.float64(np.float32(uni[U_BG])))
+    bg1 = _to_byte(np.float64(np.float32(uni[U_BG + 1])))
+    bg2 = _to_byte(np.float64(np.float32(uni[U_BG + 2])))
+    f0 = _to_byte(np.float64(np.float32(uni[U_FRONT])))
+    f1 = _to_byte(np.float64(np.float32(uni[U_FRONT + 1])))
+    f2 = _to_byte(np.float64(np.float32(uni[U_FRONT + 2])))
+    k0 = _to_byte(np.float64(np.float32(uni[U_BACK])))
+    k1 = _to_byte(np.float64(np.float32(uni[U_BACK + 1])))
+    k2 = _to_byte(np.float64(np.float32(uni[U_BACK + 2])))
+    for j in range(ny):
+        sj = r0 + j
+        prow = prim[sj]
+        orow = out[oy + j]
+        for i in range(nx):
+            si = c0 + i
+            p = prow[si]
+            o = ox + i
+            if p < 0:
+                orow[o, 0] = bg0
+                orow[o, 1] = bg1
+                orow[o, 2] = bg2
+            elif fast == FAST_CONST:
+                back = (p & 1) == 1
+                orow[o, 0] = k0 if back else f0
+                orow[o, 1] = k1 if back else f1
+                orow[o, 2] = k2 if back else f2
+            elif fast == FAST_VARYINGS:
+                orow[o, 0] = _to_byte(np.float64(vbuf[cv, sj, si]))
+                orow[o, 1] = _to_byte(np.float64(vbuf[cv + 1, sj, si]))
+                orow[o, 2] = _to_byte(np.float64(vbuf[cv + 2, sj, si]))
+            elif fast == FAST_FACE:
+                f = p >> 1
+                if (p & 1) == 1:
+                    orow[o, 0] = _to_byte(np.float64(face_b[f, 0]))
+                    orow[o, 1] = _to_byte(np.float64(face_b[f, 1]))
+                    orow[o, 2] = _to_byte(np.float64(face_b[f, 2]))
+                else:
+                    orow[o, 0] = _to_byte(np.float64(face_f[f, 0]))
+                    orow[o, 1] = _to_byte(np.float64(face_f[f, 1]))
+                    orow[o, 2] = _to_byte(np.float64(face_f[f, 2]))
+            else:
+                orow[o, 0] = _to_byte(np.float64(cbuf[0, j, i]))
+                orow[o, 1] = _to_byte(np.float64(cbuf[1, j, i]))
+                orow[o, 2] = _to_byte(np.float64(cbuf[2, j, i]))
+
+
 BAND = 16          # output rows shaded at a time (the general program's colour buffer holds one band)
 
 
@@ -212,6 +263,9 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
                 _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels,
                               mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
             _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, sx0, nb * aa, nx * aa, cbuf, acc)
+        if aa == 1 and not lines:
+            _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, sx0, nb, nx, out, oy + b0, ox)
+            continue
         for jo in range(b0, b0 + nb):
             j = oy + jo
             for io in range(nx):

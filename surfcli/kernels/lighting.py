@@ -37,9 +37,10 @@ LIGHT_COLUMNS = 12
 
 
 @kernel
-def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, at):
-    """acc[at:at+3] += D and acc[at+3:at+6] += S at point (x, y, z) with unit normal n
-    (the visible side's) and unit eye vector v; S only when ks > 0."""
+def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, both):
+    """acc[0:3] += D and acc[3:6] += S at point (x, y, z) for the side with unit normal n, and,
+    when both, acc[6:9] and acc[9:12] the same for the other side (normal -n), from one pass over
+    the lights; v is the unit eye vector, and S is computed only when ks > 0."""
     for li in range(lights.shape[0]):
         kind = int(lights[li, 0])
         i0 = lights[li, 1]
@@ -47,12 +48,17 @@ def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, at):
         cg = lights[li, 3]
         cb = lights[li, 4]
         if kind == AMBIENT:
-            acc[at] += i0 * cr
-            acc[at + 1] += i0 * cg
-            acc[at + 2] += i0 * cb
+            acc[0] += i0 * cr
+            acc[1] += i0 * cg
+            acc[2] += i0 * cb
+            if both:
+                acc[6] += i0 * cr
+                acc[7] += i0 * cg
+                acc[8] += i0 * cb
             continue
         floor = max(lights[li, 11], 1e-300)
-        # s = I (e . n): the diffuse factor, in the form the seed's model is written
+        # s = I (e . n): the diffuse factor, in the form the seed's model is written;
+        # s > 0 lights the side of n, s < 0 the other side (-s for its normal -n)
         if kind == DIRECTIONAL:
             ex = lights[li, 5]
             ey = lights[li, 6]
@@ -83,21 +89,29 @@ def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, at):
                 s = 0.0
                 intensity = 0.0
         if s > 0.0:
-            acc[at] += s * cr
-            acc[at + 1] += s * cg
-            acc[at + 2] += s * cb
-            if ks > 0.0:
-                hx = ex + vx
-                hy = ey + vy
-                hz = ez + vz
-                hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-                if hn > 0.0:
-                    c = (nx * hx + ny * hy + nz * hz) / hn
-                    if c > 0.0:
-                        f = intensity * ks * c ** shininess
-                        acc[at + 3] += f * cr
-                        acc[at + 4] += f * cg
-                        acc[at + 5] += f * cb
+            at = 0
+            sign = 1.0
+        elif s < 0.0 and both:
+            at = 6
+            sign = -1.0
+        else:
+            continue
+        f = sign * s
+        acc[at] += f * cr
+        acc[at + 1] += f * cg
+        acc[at + 2] += f * cb
+        if ks > 0.0:
+            hx = ex + vx
+            hy = ey + vy
+            hz = ez + vz
+            hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+            if hn > 0.0:
+                c = sign * (nx * hx + ny * hy + nz * hz) / hn
+                if c > 0.0:
+                    g = intensity * ks * c ** shininess
+                    acc[at + 3] += g * cr
+                    acc[at + 4] += g * cg
+                    acc[at + 5] += g * cb
 
 
 @kernel
@@ -139,8 +153,7 @@ def _shade(points, normals, lights, base_f, base_b, out_f, out_b, lo, hi, ks, sh
                     vz /= vn
         for k in range(12):
             acc[k] = 0.0
-        _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, 0)
-        _light_sum(x, y, z, -nx, -ny, -nz, lights, vx, vy, vz, ks, shininess, acc, 6)
+        _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, True)
         if split:
             for k in range(6):
                 out_f[v, k] = min(max(acc[k], 0.0), 1.0)

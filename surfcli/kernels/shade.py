@@ -28,9 +28,9 @@ import numpy as np
 
 from . import kernel
 from .lighting import _light_sum
-from .program import (BASE_CONST, BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV,
+from .program import (BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV,
                       P_FILTER, P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_UV, P_VALUE, P_WRAP,
-                      SHADE_FACE, SHADE_NONE, SHADE_PIXEL, SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FRONT, U_KS,
+                      SHADE_FACE, SHADE_NONE, SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FRONT, U_KS,
                       U_LINE, U_NAN, U_SHININESS)
 from .texture import _texture_pass
 
@@ -149,7 +149,7 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
                     vz = -z * rr
                 for c in range(6):
                     acc[c] = 0.0
-                _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vx, vy, vz, ks, shininess, acc, 0)
+                _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vx, vy, vz, ks, shininess, acc, False)
             cbuf[0, j, i] = min(max(acc[0] * cbuf[0, j, i] + acc[3], 0.0), 1.0)
             cbuf[1, j, i] = min(max(acc[1] * cbuf[1, j, i] + acc[4], 0.0), 1.0)
             cbuf[2, j, i] = min(max(acc[2] * cbuf[2, j, i] + acc[5], 0.0), 1.0)

@@ -562,10 +562,13 @@ def render_file(path, up: str = "auto", crease: float | str | None = "auto", col
 def _texture_warnings(mesh: Mesh, settings: RenderSettings) -> None:
     """The loader's notes on textures it could not use, as warnings (unless --texture replaces
     the file's textures, or a colour map or ``none`` switches them off)."""
+    from .notices import warn
+    from .texture import Texture
+    if isinstance(settings.texture, Texture) and mesh.uv is None and settings.colormap is None:
+        warn(f"{mesh.name or 'the mesh'} has no texture coordinates, so --texture is not drawn")
     notes = mesh.extras.get("texture_warnings") or ()
     if not notes or settings.texture is not None or settings.colormap is not None:
         return
-    from .notices import warn
     for note in notes:
         warn(note)
 

@@ -209,3 +209,11 @@ def test_plot_texture_lies_over_the_ranges(tmp_path):
         col, row = (c[0] / c[3] + 1) / 2 * cam.width, (1 - c[1] / c[3]) / 2 * cam.height
         return tuple(f.color[int(row), int(col)])
     assert at(2.4, 10.2) == (255, 0, 0) and at(3.6, 10.8) == (0, 0, 255)
+
+
+def test_texture_on_a_mesh_without_texture_coordinates_warns(tmp_path):
+    (tmp_path / "tri.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    _png(tmp_path / "gold.png", (250, 200, 0))
+    res = CliRunner().invoke(cli, ["render", str(tmp_path / "tri.obj"), "--texture", str(tmp_path / "gold.png"),
+                                   "-o", str(tmp_path / "out.png")])
+    assert res.exit_code == 0 and "no texture coordinates" in res.stderr

@@ -641,6 +641,9 @@ Examples:
   surfcli plot "-x^2-y^2" --x -2:2 --y -2:2 --grid 80x80
   surfcli plot "exp(-(x^2+y^2)/4)*cos(2*x)" --azimuth 30 --elevation 45 --size 1280x960
   surfcli plot "besj0(hypot(x,y))" --x -10:10 --y -10:10 --style surface+lines
+  surfcli plot "sin(x)*cos(y)" --colormap viridis --shade phong        (colour by z, per-pixel light)
+  surfcli plot "x*y" --colormap coolwarm --color-by "x" --clim -5:5
+  surfcli plot "sin(x)*cos(y)" --texture photo.jpg
   surfcli plot "x^2+y^2 < 1 ? 1/0 : log(x^2+y^2)" --x -3:3 --y -3:3   (1/0 leaves a hole)
 
 \b
@@ -723,6 +726,9 @@ Examples:
   surfcli render Duck.glb --up y --azimuth 30 --elevation 20
   surfcli render fandisk.obj --shade flat --size 1920x1080
   surfcli render part.stl --crease 30
+  surfcli render bunny.ply --shade phong --specular 0.6 --shininess 30
+  surfcli render fuze.obj --texture-filter nearest          (OBJ + MTL textures are used automatically)
+  surfcli render bunny.ply --colormap turbo --color-by "z"
 
 Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri list.
 --up auto treats glTF/GLB and OBJ as Y-up and the others as Z-up."""

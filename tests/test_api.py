@@ -219,8 +219,11 @@ def test_help_speaks_of_each_commands_source():
     assert "mesh file" not in helps["plot"] and "mesh file" not in helps["param"]
 
 
-def test_help_lists_every_function_and_its_examples_run(tmp_path):
+def test_help_lists_every_function_and_its_examples_run(tmp_path, monkeypatch):
+    import imageio.v3 as iio
     import re
+    monkeypatch.chdir(tmp_path)                  # the examples' own files: a photo to drape
+    iio.imwrite(tmp_path / "photo.jpg", np.full((16, 16, 3), 200, dtype=np.uint8))
     from surfcli.cli import EXPRESSION_FUNCTIONS, PARAM_EPILOG, PLOT_EPILOG
     from surfcli.sources.expression import FUNCTION_NAMES
     assert sorted(EXPRESSION_FUNCTIONS) == sorted(FUNCTION_NAMES)

@@ -32,7 +32,8 @@ from .shade import _shade_resolve
 
 # The span kernels index their rows from 0 through slices: with indices known
 # to be non-negative Numba emits no wrap-around code and the compiler
-# vectorises the loops, even where they are not inlined.
+# vectorises the loops, even where they are not inlined.  They take the whole
+# buffers and the row, and make the slices themselves.
 
 @kernel
 def _first_inside(e, s, inv, cap):
@@ -63,7 +64,7 @@ def _last_inside(e, s, inv, cap):
 
 
 @kernel
-def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, r1, r2, test):
+def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, depth, prim, vbuf, jl, test):
     """Depth-test columns [i0, i1) of one row (every sample passes when test is
     False) and write depth, primitive id and three perspective-correct varyings
     a_k = (c_k + i d_k) / (wc + i dw).
@@ -75,11 +76,11 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
     gets the same bits either way (the painter's picture is the z-buffer's).
     """
     always = not test
-    d = drow[i0:i1]
-    p = prow[i0:i1]
-    s0 = r0[i0:i1]
-    s1 = r1[i0:i1]
-    s2 = r2[i0:i1]
+    d = depth[jl, i0:i1]
+    p = prim[jl, i0:i1]
+    s0 = vbuf[0, jl, i0:i1]
+    s1 = vbuf[1, jl, i0:i1]
+    s2 = vbuf[2, jl, i0:i1]
     z0 = zc + i0 * dz
     # relative to i0, so the float32 terms stay small
     w0 = np.float32(wc + i0 * dw)
@@ -112,8 +113,7 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, drow, prow, r0, 
 
 
 @kernel
-def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, drow, prow, s, t, sx, sy, tx, ty, test,
-             wdepth):
+def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, depth, prim, vbuf, jl, test, wdepth):
     """Depth-test columns [i0, i1) of one row and write depth, primitive id, two
     perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw) (texture
     coordinates) and their screen derivatives da/dx = (d_k - a dw) / Wq,
@@ -122,14 +122,16 @@ def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, drow, prow
     sample passes when test is False; the depth is kept when wdepth is False.
     """
     always = not test
-    d = drow[i0:i1]
-    p = prow[i0:i1]
-    ss = s[i0:i1]
-    ts = t[i0:i1]
-    sxs = sx[i0:i1]
-    sys_ = sy[i0:i1]
-    txs = tx[i0:i1]
-    tys = ty[i0:i1]
+    # the rows are taken here, not by the caller: views made and dropped inside one
+    # function cost no reference counts
+    d = depth[jl, i0:i1]
+    p = prim[jl, i0:i1]
+    ss = vbuf[0, jl, i0:i1]
+    ts = vbuf[1, jl, i0:i1]
+    sxs = vbuf[2, jl, i0:i1]
+    sys_ = vbuf[3, jl, i0:i1]
+    txs = vbuf[4, jl, i0:i1]
+    tys = vbuf[5, jl, i0:i1]
     z0 = zc + i0 * dz
     w0 = wc + i0 * dw
     b0 = c0 + i0 * d0
@@ -159,13 +161,13 @@ def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, drow, prow
 
 
 @kernel
-def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow, test, wdepth, wcolor):
+def _span_mask(i0, i1, pid, zc, dz, depth, prim, jl, mrow, test, wdepth, wcolor):
     """Depth-test columns [i0, i1) of one row (every sample passes when test is
     False), write the depth (if wdepth) and primitive id (if wcolor) where it
     passes, and record the outcome (1 or 0) in mrow[i0:i1] (f4) for the varyings."""
     always = not test
-    d = drow[i0:i1]
-    p = prow[i0:i1]
+    d = depth[jl, i0:i1]
+    p = prim[jl, i0:i1]
     mk = mrow[i0:i1]
     z0 = zc + i0 * dz
     for k in range(i1 - i0):
@@ -179,11 +181,11 @@ def _span_mask(i0, i1, pid, zc, dz, drow, prow, mrow, test, wdepth, wcolor):
 
 
 @kernel
-def _span_varying(i0, i1, c, dc, wrow, mrow, vrow):
-    """One varying (c + i dc) * wrow[i] written where mrow[i] is set, i in [i0, i1)."""
+def _span_varying(i0, i1, c, dc, wrow, mrow, vbuf, k, jl):
+    """Varying plane k: (c + i dc) * wrow[i] written in row jl where mrow[i] is set, i in [i0, i1)."""
     w = wrow[i0:i1]
     mk = mrow[i0:i1]
-    v = vrow[i0:i1]
+    v = vbuf[k, jl, i0:i1]
     b = c + i0 * dc
     for k in range(i1 - i0):
         x = np.float32((b + k * dc) * w[k])
@@ -192,15 +194,15 @@ def _span_varying(i0, i1, c, dc, wrow, mrow, vrow):
 
 
 @kernel
-def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vrow, xrow, yrow):
+def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vbuf, k, kx, jl):
     """The screen derivatives of a varying a = A / Wq (A, Wq linear in the sample position) at
     columns [i0, i1) where mrow is set: da/dx = (dA/dx - a dWq/dx) / Wq, the same for y;
-    wrow holds 1 / Wq and vrow the values just written."""
+    wrow holds 1 / Wq and plane k the values just written; the derivatives go to planes kx, kx + 1."""
     w = wrow[i0:i1]
     mk = mrow[i0:i1]
-    v = vrow[i0:i1]
-    x = xrow[i0:i1]
-    y = yrow[i0:i1]
+    v = vbuf[k, jl, i0:i1]
+    x = vbuf[kx, jl, i0:i1]
+    y = vbuf[kx + 1, jl, i0:i1]
     for k in range(i1 - i0):
         a = np.float64(v[k])
         dx = np.float32((a_di - a * w_di) * w[k])
@@ -425,10 +427,10 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 for k in range(K):
                     a_row[k] = a_base[k] + dj * a_dj[k]
                 jl = j - oy
-                drow = depth[jl]
-                prow = prim[jl]
                 # a span [i0, i1) known to be covered: branch-free loops
-                # that the compiler vectorises
+                # that the compiler vectorises (the span kernels take their
+                # rows themselves: a row view passed to a call costs a
+                # reference count taken and dropped)
                 i0 = lbx0 + tlo
                 i1 = lbx0 + thi + 1
                 frags += i1 - i0
@@ -443,28 +445,25 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     # texture coordinates and their derivatives (a textured surface), in one loop
                     wc = wr - lbx0 * w_di
                     _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
-                             a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], drow, prow, vbuf[0, jl], vbuf[1, jl],
-                             vbuf[2, jl], vbuf[3, jl], vbuf[4, jl], vbuf[5, jl], test, wdepth)
+                             a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], depth, prim, vbuf, jl, test, wdepth)
                 elif K == 3 and nd == 0 and wdepth and wcolor:
                     # the common case (Gouraud colours), fused into one loop
                     wc = wr - lbx0 * w_di
                     _span3(i0, i1, pid, zc, z_di, wc, w_di,
                            a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
-                           a_row[2] - lbx0 * a_di[2], a_di[2],
-                           drow, prow, vbuf[0, jl], vbuf[1, jl], vbuf[2, jl], test)
+                           a_row[2] - lbx0 * a_di[2], a_di[2], depth, prim, vbuf, jl, test)
                 else:
                     # any other case: depth and id first (the test's outcome
                     # kept in mrow), then one pass per varying
-                    _span_mask(i0, i1, pid, zc, z_di, drow, prow, mrow, test, wdepth, wcolor)
+                    _span_mask(i0, i1, pid, zc, z_di, depth, prim, jl, mrow, test, wdepth, wcolor)
                     if K > 0 and wcolor:
                         wc = wr - lbx0 * w_di
                         for i in range(i0, i1):
                             wrow[i] = 1.0 / (wc + i * w_di)
                         for k in range(K):
-                            _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf[k, jl])
+                            _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf, k, jl)
                         for k in range(nd):
-                            _span_deriv(i0, i1, a_di[k], w_di, a_dj[k], w_dj, wrow, mrow, vbuf[k, jl],
-                                        vbuf[K + 2 * k, jl], vbuf[K + 2 * k + 1, jl])
+                            _span_deriv(i0, i1, a_di[k], w_di, a_dj[k], w_dj, wrow, mrow, vbuf, k, K + 2 * k, jl)
             e0r += B0 * SUBPIXEL
             e1r += B1 * SUBPIXEL
             e2r += B2 * SUBPIXEL

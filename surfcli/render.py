@@ -512,7 +512,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     if shade == "none":
         prog.set(K.P_SHADE, K.SHADE_NONE)
         if per_sample:
-            pass
+            pass                                         # c0 per sample, shown as it is (below)
         elif front.ndim == 2 or back.ndim == 2:
             prog.set(K.P_SHADE, K.SHADE_VERTEX)        # the finished colour interpolated from the vertices
             prog.set(K.P_BASE, K.BASE_LIT)
@@ -567,19 +567,21 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         eye_nrm = mesh.vertex_normals().astype(np.float64) @ v[:3, :3].T
         prog.set(K.P_NORMAL, nb)
         prog.set(K.P_POS, nb + 3)
-        planes = base_planes + [eye_nrm, eye_pos]
-        planes_b = list(planes)
+        planes = base_planes + [eye_nrm, eye_pos]          # the inner side uses -normal (in the shader)
+        back_colors = None
         if not per_sample:
             if front.ndim == 2 or back.ndim == 2:
                 prog.set(K.P_BASE, K.BASE_VERTEX)
                 prog.set(K.P_COLOR, nb + 6)
+                back_colors = None if back is front else _rows(back, n)
                 planes = planes + [_rows(front, n)]
-                planes_b = planes_b + [_rows(back, n)]
             else:
                 prog.set(K.P_BASE, K.BASE_CONST)
         look.var_f = np.ascontiguousarray(np.concatenate(planes, axis=1), dtype=np.float32)
-        look.var_b = look.var_f if len(planes_b) == len(planes) and back is front else \
-            np.ascontiguousarray(np.concatenate(planes_b, axis=1), dtype=np.float32)
+        look.var_b = look.var_f
+        if back_colors is not None:                         # the inner side's vertex colours differ
+            look.var_b = look.var_f.copy()
+            look.var_b[:, nb + 6:nb + 9] = back_colors
     if per_sample:
         if kind == "map":
             prog.set(K.P_VALUE, 0)
@@ -590,7 +592,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             look.var_b = look.var_f
         if kind == "texture":
             k = look.var_f.shape[1]
-            prog.set(K.P_DUV, k)                         # ds/dx, dt/dx, ds/dy, dt/dy after the varyings
+            prog.set(K.P_DUV, k)                         # ds/dx, ds/dy, dt/dx, dt/dy after the varyings
     return look
 
 

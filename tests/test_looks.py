@@ -306,3 +306,14 @@ def test_manifest_is_what_registry_aot_and_warmup_use(monkeypatch):
     for name in manifest.KERNELS:
         args, _ = sigutils.normalize_signature(manifest.signature(name))
         assert tuple(args) in getattr(jit, name).overloads, name
+
+
+def test_phong_vertex_colours_and_a_back_colour():
+    """Per-vertex colours outside, --back-color inside: each side shows its own under Phong."""
+    m = plane(3)
+    m = m.with_(colors=np.tile(np.array([255, 0, 0, 255], dtype=np.uint8), (m.n_vertices, 1)))
+    light = Light("directional", 1.0, direction=(0, 0, 1.0), space="camera")
+    kw = dict(lights=[light], ortho=True, aa=1, size=(64, 64), ambient=0, shade="phong", specular=0)
+    above = surfcli.render_mesh(m, azimuth=-90, elevation=90, back_color=(0, 1.0, 0), **kw).color[32, 32]
+    below = surfcli.render_mesh(m, azimuth=-90, elevation=-90, back_color=(0, 1.0, 0), **kw).color[32, 32]
+    assert tuple(above) == (255, 0, 0) and tuple(below) == (0, 255, 0)

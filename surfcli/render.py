@@ -2,13 +2,16 @@
 
 :func:`render` is the one call the CLI and the Python API make.  It
 
-1. frames a camera (unless one is given) and resolves the lights;
-2. shades (``shade`` timing): per-vertex lit colours for Gouraud, per-face
-   colours for flat, the true colours for ``none``;
+1. frames a camera (unless one is given), plans the passes
+   (:func:`make_plan`) and checks their memory against the budget;
+2. builds the surface's look (``shade`` timing, :func:`surface_look`): the
+   shading program (:mod:`surfcli.pipeline`) and the varyings it needs --
+   per-vertex lit colours for Gouraud, per-face colours for flat, normals and
+   eye positions for Phong, colour-map values or texture coordinates;
 3. rasterizes (``raster`` timing: transform to clip space, clipping, setup,
-   filling of the z-buffer at aa x aa samples per pixel, and resolving each
-   screen tile's samples into the 8-bit image as soon as it is drawn, so no
-   full-size sample buffers are needed).
+   the fill at aa x aa samples per pixel, and the shade stage and resolve of
+   each screen tile as soon as it is drawn, so no full-size sample buffers are
+   needed; styles with lines draw into whole-frame buffers first).
 
 The eye-space depth map is computed on first access of :attr:`Frame.depth`,
 from the sample at each pixel centre (for an even ``aa`` that needs one more

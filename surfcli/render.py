@@ -675,6 +675,8 @@ def _clim(values: np.ndarray, used: np.ndarray, settings: RenderSettings) -> tup
         return float(settings.clim[0]), float(settings.clim[1])
     v = values[used.view(bool) & np.isfinite(values)]
     if len(v) == 0:
+        from .notices import warn
+        warn("the colour-by value is undefined (NaN or inf) at every vertex: the surface is drawn in --nan-color")
         return 0.0, 1.0
     return float(v.min()), float(v.max())
 

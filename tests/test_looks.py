@@ -317,3 +317,11 @@ def test_phong_vertex_colours_and_a_back_colour():
     above = surfcli.render_mesh(m, azimuth=-90, elevation=90, back_color=(0, 1.0, 0), **kw).color[32, 32]
     below = surfcli.render_mesh(m, azimuth=-90, elevation=-90, back_color=(0, 1.0, 0), **kw).color[32, 32]
     assert tuple(above) == (255, 0, 0) and tuple(below) == (0, 255, 0)
+
+
+def test_a_value_undefined_everywhere_warns():
+    from surfcli.notices import SurfcliWarning
+    with pytest.warns(SurfcliWarning, match="undefined"):
+        f = surfcli.plot("x*y", grid=(5, 5), size=(32, 24), aa=1, shade="none", color_by="1/0", nan_color="red")
+    drawn = f.color[np.isfinite(f.depth)]
+    assert len(drawn) and (drawn == [255, 0, 0]).all()

@@ -292,21 +292,24 @@ def test_manifest_is_what_registry_aot_and_warmup_use(monkeypatch):
     for name, (module, ret, params) in manifest.KERNELS.items():
         assert name in registry.KERNELS[module]
         assert manifest.signature(name) == f"{ret}({', '.join(t for _, t in params)})"
-    # the warm-up asks each JIT dispatcher for exactly its manifest signature
-    from surfcli.kernels import warm
-    monkeypatch.setenv("SURFCLI_JIT", "1")
-    registry.get.cache_clear()
-    try:
-        warm.ensure_compiled()
-    finally:
-        monkeypatch.delenv("SURFCLI_JIT")
-        registry.get.cache_clear()
-    from numba.core import sigutils
-    jit = registry.get("jit")
-    for name in manifest.KERNELS:
-        args, _ = sigutils.normalize_signature(manifest.signature(name))
-        assert tuple(args) in getattr(jit, name).overloads, name
+    # the warm-up asks each JIT dispatcher for exactly its manifest signature (recorded by
+    # stand-ins, so that no kernel is really compiled here)
+    from types import SimpleNamespace
 
+    from numba.core import sigutils
+
+    from surfcli.kernels import warm
+    asked = {}
+
+    def stand_in(name):
+        return SimpleNamespace(signatures=[], stats=SimpleNamespace(cache_misses={}),
+                               compile=lambda args, name=name: asked.setdefault(name, args))
+    fake = SimpleNamespace(kind="jit", **{name: stand_in(name) for name in manifest.KERNELS})
+    monkeypatch.setattr(registry, "get", lambda kind=None: fake)
+    warm.ensure_compiled()
+    assert set(asked) == set(manifest.KERNELS)
+    for name, args in asked.items():
+        assert args == tuple(sigutils.normalize_signature(manifest.signature(name))[0]), name
 
 def test_phong_vertex_colours_and_a_back_colour():
     """Per-vertex colours outside, --back-color inside: each side shows its own under Phong."""

@@ -73,14 +73,7 @@ def main(argv=None) -> dict:
             common.skip_ours(why)
             res["ours_skipped"] = why
 
-    lp = None
-    try:
-        lp = peers.Llvmpipe(threads=args.threads)
-        print(f"peer: {lp.describe()}")
-        res["peer"] = lp.describe()
-    except peers.PeerMissing as exc:
-        print(f"[skip] llvmpipe: {exc}")
-        res["peer_skipped"] = str(exc)
+    lp = peers.open_llvmpipe(args.threads, res)
 
     clip, faces, colors = peers.fill_layer_geometry(n, args.order)
 

@@ -97,14 +97,7 @@ def main(argv=None) -> dict:
     else:
         print(f"surfcli: {Path(surfcli.__file__).parent}")
 
-    try:
-        lp = peers.Llvmpipe(threads=args.threads)
-        print(f"peer: {lp.describe()}")
-        res["peer"] = lp.describe()
-    except peers.PeerMissing as exc:
-        print(f"[skip] llvmpipe: {exc}")
-        lp = None
-        res["peer_skipped"] = str(exc)
+    lp = peers.open_llvmpipe(args.threads, res)
     if surfcli is None and lp is None:
         print("nothing to run")
         return res

@@ -205,17 +205,22 @@ class GLScene:
         self.color_rb = ctx.renderbuffer((self.width, self.height), components=4)
         self.depth_rb = ctx.depth_renderbuffer((self.width, self.height))
         self.fbo = ctx.framebuffer(color_attachments=[self.color_rb], depth_attachment=self.depth_rb)
+        self.background = (0.0, 0.0, 0.0)
+
+    def _bind(self) -> None:
+        """State to set before each draw, outside the timed part (none here)."""
 
     def draw_once(self) -> float:
         import moderngl
         ctx = self.ctx
+        self._bind()
         self.fbo.use()
         ctx.viewport = (0, 0, self.width, self.height)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         ctx.depth_func = "<"
         t0 = time.perf_counter()
-        self.fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        self.fbo.clear(*self.background, 1.0, depth=1.0)
         self.vao.render(moderngl.TRIANGLES)
         ctx.finish()
         return time.perf_counter() - t0
@@ -247,6 +252,20 @@ class GLScene:
                 obj.release()
             except Exception:
                 pass
+
+
+def open_llvmpipe(threads, res: dict) -> "Llvmpipe | None":
+    """The llvmpipe peer, its description printed and kept in res["peer"]; None (and
+    res["peer_skipped"]) when it cannot be had."""
+    try:
+        lp = Llvmpipe(threads=threads)
+    except PeerMissing as exc:
+        print(f"[skip] llvmpipe: {exc}")
+        res["peer_skipped"] = str(exc)
+        return None
+    print(f"peer: {lp.describe()}")
+    res["peer"] = lp.describe()
+    return lp
 
 
 class Llvmpipe:
@@ -489,24 +508,12 @@ class ShadedGLScene(GLScene):
         self.textures = tuple(textures)
         self.background = tuple(float(c) for c in background[:3])
 
-    def draw_once(self) -> float:
-        import moderngl
-        ctx = self.ctx
+    def _bind(self) -> None:
         for name, data in self.uniforms.items():
             if name in self.prog:                  # the compiler may drop an unused uniform
                 self.prog[name].write(data)
         for unit, tex in enumerate(self.textures):
             tex.use(unit)
-        self.fbo.use()
-        ctx.viewport = (0, 0, self.width, self.height)
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
-        ctx.depth_func = "<"
-        t0 = time.perf_counter()
-        self.fbo.clear(*self.background, 1.0, depth=1.0)
-        self.vao.render(moderngl.TRIANGLES)
-        ctx.finish()
-        return time.perf_counter() - t0
 
     def release(self):
         super().release()

@@ -524,17 +524,20 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), c
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
 
 
-def load(path, up: str = "auto", crease: float | str | None = "auto") -> Mesh:
+def load(path, up: str = "auto", crease: float | str | None = "auto", *, textures: bool = True,
+         max_texture_bytes: int | None = None) -> Mesh:
     """Load a mesh file (OBJ, STL, PLY, OFF, glTF/GLB, .tri) into a world-space, Z-up Mesh.
 
     crease: "auto" keeps the file's vertex normals and gives a file without
     them crease-angle normals at 60 degrees (see
     :func:`surfcli.mesh.crease_normals`); an angle in degrees (0..180) makes
     crease normals from the geometry, replacing the file's (as ``--crease``
-    does); None keeps the file's vertices as they are.
+    does); None keeps the file's vertices as they are.  textures=False reads no texture
+    images (the materials' colours stay); max_texture_bytes caps an image's pyramid
+    (default: the default memory budget).
     """
     from .sources.meshfile import load_mesh
-    return load_mesh(path, up=up, crease=crease)
+    return load_mesh(path, up=up, crease=crease, textures=textures, max_texture_bytes=max_texture_bytes)
 
 
 def render_file(path, up: str = "auto", crease: float | str | None = "auto", color_by=None,
@@ -551,9 +554,8 @@ def render_file(path, up: str = "auto", crease: float | str | None = "auto", col
     jit = _warm()
     t = time.perf_counter()
     from .render import memory_budget
-    from .sources.meshfile import load_mesh
-    mesh = load_mesh(path, up=up, crease=crease, max_texture_bytes=memory_budget(settings),
-                     textures=settings.texture is None and settings.colormap is None and settings.color is None)
+    mesh = load(path, up, crease, max_texture_bytes=memory_budget(settings),
+                textures=settings.texture is None and settings.colormap is None and settings.color is None)
     _texture_warnings(mesh, settings)
     _set_values(mesh, cf, _xyz(mesh))
     return _timed_render(mesh, settings, "load", time.perf_counter() - t, jit)

@@ -368,20 +368,26 @@ def crease_normals(vertices: np.ndarray, faces: np.ndarray, crease: float = DEFA
             normalize_rows(fan_sum[label[first]]).astype(np.float32))
 
 
+def valid_face_mask(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """(m,) bool: the faces with finite corners, three distinct indices and nonzero area;
+    None when every face is (the common case, no mask to apply).  Indices must be in range."""
+    from .kernels import registry
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    if len(faces) == 0:
+        return None
+    keep = np.empty(len(faces), dtype=np.uint8)
+    kept = registry.get()._valid_faces(np.ascontiguousarray(vertices, dtype=np.float64), faces, keep)
+    return None if kept == len(faces) else keep.view(bool)
+
+
 def drop_bad_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(k, 3) int32: the faces with finite corners, three distinct indices and nonzero area.
 
     Indices must already be in range.
     """
-    from .kernels import registry
     faces = np.ascontiguousarray(faces, dtype=np.int32)
-    if len(faces) == 0:
-        return faces
-    keep = np.empty(len(faces), dtype=np.uint8)
-    kept = registry.get()._valid_faces(np.ascontiguousarray(vertices, dtype=np.float64), faces, keep)
-    if kept == len(faces):
-        return faces
-    return np.ascontiguousarray(faces[keep.view(bool)])
+    keep = valid_face_mask(vertices, faces)
+    return faces if keep is None else np.ascontiguousarray(faces[keep])
 
 
 def grid_faces(rows: int, cols: int, flip: bool = False) -> np.ndarray:

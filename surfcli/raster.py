@@ -155,7 +155,7 @@ SAMPLES_PER_TRIANGLE = 8.0      # the fill and shade of this many samples cost a
 MAX_PAIRS_FOR_AREA = 200_000    # (triangle, tile) pairs up to which the covered area is estimated
 
 
-def _tile_work(per_tile, tile_start, bins, tri, tile_w, tile_h, n_tx, W, H) -> np.ndarray:
+def _tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) -> np.ndarray:
     """Each tile's estimated work: its triangles, a constant, and (when the bins are short) the
     samples its triangles' boxes cover in it, so that a few large triangles are dealt as fairly
     as many small ones."""
@@ -379,8 +379,7 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
     planes = K + 2 * nd
-    lists = _deal(_tile_work(per_tile, tile_start, bins, tri, tile_w, tile_h, n_tx, W, H), T) if T > 1 \
-        else _deal(per_tile, 1)
+    lists = _deal(_tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) if T > 1 else per_tile, T)
 
     def fill(tiles):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)

@@ -303,14 +303,10 @@ def validate_settings(settings: RenderSettings) -> None:
 def _valid_faces(mesh: Mesh) -> Mesh:
     """The mesh without the faces that cannot be drawn (non-finite, repeated corners, no area);
     per-face data (materials) follows."""
-    from .kernels import registry
-    if mesh.n_faces == 0:
+    from .mesh import valid_face_mask
+    keep = valid_face_mask(mesh.vertices, mesh.faces)
+    if keep is None:
         return mesh
-    keep = np.empty(mesh.n_faces, dtype=np.uint8)
-    kept = registry.get()._valid_faces(mesh.vertices, mesh.faces, keep)
-    if kept == mesh.n_faces:
-        return mesh
-    keep = keep.view(bool)
     changes = {"faces": np.ascontiguousarray(mesh.faces[keep])}
     if getattr(mesh, "face_material", None) is not None:
         changes["face_material"] = np.ascontiguousarray(mesh.face_material[keep])
@@ -484,7 +480,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     look = Look(prog)
     shade = settings.shade
     prelit = prelit_sides(mesh, settings)
-    kind = _base_kind(mesh, settings)
+    kind = _base_kind(mesh, settings, front, back)
     look.base = kind
     if shade == "phong" and kind in ("const", "vertex") and any(prelit):
         shade = "gouraud"                  # the file's colours are the picture's already
@@ -507,10 +503,11 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         look.derivatives = 2
     per_sample = kind in ("map", "texture")
 
-    lights = None
+    lights = eye = None
+    ortho = False
     if shade != "none":
         lights = _lights(settings, camera, sphere)
-    eye, ortho = _eye(camera)
+        eye, ortho = _eye(camera)
     nb = sum(p.shape[1] for p in base_planes)
     if shade == "none":
         prog.set(K.P_SHADE, K.SHADE_NONE)
@@ -603,13 +600,13 @@ def _rows(color: np.ndarray, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(color, (n, 3)), dtype=np.float32)
 
 
-def _base_kind(mesh: Mesh, settings: RenderSettings) -> str:
-    """Where the base colour comes from: "map", "texture", "vertex" or "const"."""
+def _base_kind(mesh: Mesh, settings: RenderSettings, front, back) -> str:
+    """Where the base colour comes from: "map", "texture", "vertex" or "const" (front, back:
+    the true colours of :func:`_base_colors`)."""
     if settings.colormap is not None:
         return "map"
     if _texture_in_use(mesh, settings):
         return "texture"
-    front, back = _base_colors(mesh, settings)
     return "vertex" if front.ndim == 2 or back.ndim == 2 else "const"
 
 

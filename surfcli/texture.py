@@ -34,10 +34,6 @@ import numpy as np
 FILTERS = ("nearest", "bilinear", "trilinear")
 WRAPS = ("repeat", "clamp")
 
-#: bytes: the budget :func:`load_image` and the mesh loader use when none is given
-#: (the renderer's default ``--max-memory``)
-DEFAULT_BUDGET = 4 << 30
-
 
 class TextureError(ValueError):
     """An image that cannot be used as a texture.
@@ -206,23 +202,14 @@ def pyramid(texture: Texture | np.ndarray) -> Pyramid:
 # --------------------------------------------------------------------------
 # reading images
 
-def _format_bytes(n: float) -> str:
-    """1536 -> '1.5 KiB'."""
-    n = float(n)
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024:
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
-        n /= 1024
-    return f"{n:.3g} EiB"
-
-
 def check_size(name: str, width: int, height: int, max_bytes: int | None) -> None:
     """TextureError when a width x height texture would not fit in max_bytes (see :func:`texture_bytes`)."""
-    budget = DEFAULT_BUDGET if max_bytes is None else int(max_bytes)
+    from .render import DEFAULT_MEMORY_BUDGET, format_bytes
+    budget = DEFAULT_MEMORY_BUDGET if max_bytes is None else int(max_bytes)
     need = texture_bytes(width, height)
     if need > budget:
-        raise TextureError(name, f"is {width}x{height} pixels, which needs about {_format_bytes(need)}, "
-                                 f"over the memory budget of {_format_bytes(budget)}",
+        raise TextureError(name, f"is {width}x{height} pixels, which needs about {format_bytes(need)}, "
+                                 f"over the memory budget of {format_bytes(budget)}",
                            "raise it with --max-memory")
 
 
@@ -230,7 +217,7 @@ def load_image(path, max_bytes: int | None = None, name: str | None = None) -> T
     """Read an image file into a :class:`Texture` (RGBA uint8, row 0 = top).
 
     The size is read from the header first, and an image whose texture
-    (:func:`texture_bytes`) would exceed ``max_bytes`` (None: DEFAULT_BUDGET)
+    (:func:`texture_bytes`) would exceed ``max_bytes`` (None: the renderer's default budget, surfcli.render.DEFAULT_MEMORY_BUDGET)
     is refused before it is decoded.  Every mode Pillow knows becomes RGBA
     (see :func:`from_pil`).  ``name`` is how messages name the file (default:
     the path).  Every failure -- missing, not a regular file, not an image,

@@ -66,12 +66,13 @@ def test_gouraud_flat_and_phong_agree_on_a_plane(ks):
         assert d.max() <= 1, shade
 
 
-def test_specular_zero_is_todays_picture():
-    a = surfcli.plot("sin(x)*cos(y)", grid=(30, 30), size=(90, 60)).color
-    b = surfcli.plot("sin(x)*cos(y)", grid=(30, 30), size=(90, 60), specular=0.0).color
-    c = surfcli.plot("sin(x)*cos(y)", grid=(30, 30), size=(90, 60), specular=0.5).color
-    np.testing.assert_array_equal(a, b)
+def test_specular_only_adds_light_and_is_ignored_unlit():
+    kw = dict(grid=(30, 30), size=(90, 60))
+    a = surfcli.plot("sin(x)*cos(y)", **kw).color
+    c = surfcli.plot("sin(x)*cos(y)", specular=0.5, **kw).color
     assert (c.astype(int) >= a.astype(int)).all() and (c != a).any()     # highlights only add light
+    unlit = surfcli.plot("sin(x)*cos(y)", shade="none", **kw).color
+    np.testing.assert_array_equal(surfcli.plot("sin(x)*cos(y)", shade="none", specular=0.9, **kw).color, unlit)
 
 
 # ------------------------------------------------------------------ the highlight's peak

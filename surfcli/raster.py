@@ -97,7 +97,7 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     for odd aa (None for even aa) -- , stats).
     """
     from .kernels import registry
-    from .kernels.program import OP_DRAW, U_BG
+    from .kernels.program import OP_DRAW
     kr = registry.get()
     pos = np.ascontiguousarray(points, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int32)
@@ -111,13 +111,10 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
         raise ValueError("face indices out of range")
     var_f = _as_varyings(varyings, n, "varyings")
     var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
+    # every tile is dealt to the threads, and those without triangles are cleared
+    # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
     color = np.empty((int(height), int(width), 3), dtype=np.uint8)
-    # background everywhere (tiles without triangles are never resolved); one
-    # whole row first: numpy broadcasts a row far faster than a 3-byte pixel
-    bg = program.uni[U_BG:U_BG + 3]
-    row = np.tile(np.clip(np.floor(bg * 255.0 + 0.5), 0, 255).astype(np.uint8), (int(width), 1))
-    color[:] = row
-    depth = np.full((int(height), int(width)), np.inf, dtype=np.float32)
+    depth = np.empty((int(height), int(width)), dtype=np.float32)
     draw = {"program": program.args(), "aa": aa, "out": color, "depth_out": depth}
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
@@ -151,6 +148,7 @@ def _deal(work: np.ndarray, threads: int) -> list[np.ndarray]:
     return [np.array(sorted(lst), dtype=np.int32) for lst in lists]
 
 
+CLEAR_WORK = 4.0               # a tile's clear (an empty tile's only work), in triangles
 SAMPLES_PER_TRIANGLE = 8.0      # the fill and shade of this many samples cost about one triangle's setup
 MAX_PAIRS_FOR_AREA = 200_000    # (triangle, tile) pairs up to which the covered area is estimated
 
@@ -379,7 +377,10 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
     planes = K + 2 * nd
-    lists = _deal(_tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) if T > 1 else per_tile, T)
+    work = _tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) if T > 1 else per_tile.astype(np.float64)
+    if draw is not None:
+        work += CLEAR_WORK          # every tile, empty ones too, is written by the threads
+    lists = _deal(work, T)
 
     def fill(tiles):
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)

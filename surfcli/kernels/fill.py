@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from . import kernel
-from .program import OP_ALWAYS, OP_DEPTH, OP_TEST
+from .program import OP_ALWAYS, OP_DEPTH, OP_TEST, U_BG
 from .raster import HALF, SUBPIXEL
 from .shade import _shade_resolve
 
@@ -507,17 +507,37 @@ def _draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, va
     face_mat, as there); the depth of the sample at each pixel centre goes to
     depth_out (H/aa, W/aa) f4 when aa is odd.  The sample buffers then stay in
     cache and a frame needs no full-size ones; tile_w and tile_h must be
-    multiples of aa.  Returns the number of fragments generated.
+    multiples of aa.  A listed tile without triangles is only cleared: out
+    to the background uni[U_BG:U_BG+3] (rounded as floor(255 c + 0.5)),
+    depth_out to +inf.  Returns the number of fragments generated.
     """
     frags = 0
     no_count = np.zeros((1, 1), dtype=np.int32)
     no_lines = np.zeros((1, 1), dtype=np.float32)
+    # (scalars, not an array: stores to out could alias an array's bytes, so each would be re-read)
+    bg0 = np.uint8(min(max(math.floor(uni[U_BG] * 255.0 + 0.5), 0.0), 255.0))
+    bg1 = np.uint8(min(max(math.floor(uni[U_BG + 1] * 255.0 + 0.5), 0.0), 255.0))
+    bg2 = np.uint8(min(max(math.floor(uni[U_BG + 2] * 255.0 + 0.5), 0.0), 255.0))
     for tt in range(tiles.shape[0]):
         tile = tiles[tt]
         row0 = (tile // n_tx) * tile_h
         row1 = min(H, row0 + tile_h)
         col0 = (tile % n_tx) * tile_w
         col1 = min(W, col0 + tile_w)
+        if tile_start[tile] == tile_start[tile + 1]:
+            # no triangles: the background, written here so that the image is
+            # cleared by the threads (and its pages first touched by them)
+            for jo in range(row0 // aa, row1 // aa):
+                orow = out[jo, col0 // aa:col1 // aa]
+                for io in range(orow.shape[0]):
+                    orow[io, 0] = bg0
+                    orow[io, 1] = bg1
+                    orow[io, 2] = bg2
+                if aa % 2 == 1:
+                    zrow = depth_out[jo, col0 // aa:col1 // aa]
+                    for io in range(zrow.shape[0]):
+                        zrow[io] = np.inf
+            continue
         # the varying planes need no clearing: the shade stage reads them
         # only where prim says a triangle was drawn
         for jl in range(row1 - row0):
@@ -536,6 +556,12 @@ def _draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, va
         if aa % 2 == 1:
             c = aa // 2
             for jo in range(ny):
-                for io in range(nx):
-                    depth_out[row0 // aa + jo, col0 // aa + io] = depth[jo * aa + c, io * aa + c]
+                zrow = depth_out[row0 // aa + jo, col0 // aa:col0 // aa + nx]
+                drow = depth[jo * aa + c]
+                if aa == 1:
+                    for io in range(nx):
+                        zrow[io] = drow[io]
+                else:
+                    for io in range(nx):
+                        zrow[io] = drow[io * aa + c]
     return frags

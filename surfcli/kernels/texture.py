@@ -41,15 +41,29 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_m
     level-0 texels, lambda = log2 rho).  GL's arithmetic on GL's rows, counted from the
     bottom: GL row r is image row h - 1 - r.  The loop does all the sampling itself: a
     helper called per sample with the texture's arrays would take and drop their
-    reference counts every time.
+    reference counts every time.  Rows are taken once per row and a texel is read as one
+    little-endian u4 (r in the low byte): this loop runs once per visible textured sample,
+    and the 2-D indexing cost a third of its instructions.
     """
     per_face = face_mat.shape[0] > 1
     inv = 1.0 / 255.0
+    tex = texels.reshape(-1).view(np.uint32)           # texel k = tex[k]: r | g << 8 | b << 16 | a << 24
+    trilinear = filt == FILTER_TRILINEAR
     for j in range(hs):
         sj = r0 + j
+        prow = prim[sj]
+        srow = vbuf[ku, sj]
+        trow = vbuf[ku + 1, sj]
+        sxrow = vbuf[kd, sj]
+        syrow = vbuf[kd + 1, sj]
+        txrow = vbuf[kd + 2, sj]
+        tyrow = vbuf[kd + 3, sj]
+        cr = cbuf[0, j]
+        cg = cbuf[1, j]
+        cb = cbuf[2, j]
         for i in range(ws):
             si = c0 + i
-            p = prim[sj, si]
+            p = prow[si]
             if p < 0:
                 continue
             m = face_mat[p >> 1] if per_face else 0
@@ -57,24 +71,24 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_m
             if count == 0:
                 continue
             first = mat_lv[m, 0]
-            s = np.float64(vbuf[ku, sj, si])
-            t = np.float64(vbuf[ku + 1, sj, si])
+            s = np.float64(srow[si])
+            t = np.float64(trow[si])
             if not (math.isfinite(s) and math.isfinite(t)):
-                cbuf[0, j, i] = 0.0
-                cbuf[1, j, i] = 0.0
-                cbuf[2, j, i] = 0.0
+                cr[i] = 0.0
+                cg[i] = 0.0
+                cb[i] = 0.0
                 continue
             # which levels, and their weights
             lo = 0
             hi = 0
             f = 0.0
-            if filt == FILTER_TRILINEAR and count > 1:
+            if trilinear and count > 1:
                 w0 = levels[first, 1]
                 h0 = levels[first, 2]
-                dsdx = np.float64(vbuf[kd, sj, si]) * w0
-                dsdy = np.float64(vbuf[kd + 1, sj, si]) * w0
-                dtdx = np.float64(vbuf[kd + 2, sj, si]) * h0
-                dtdy = np.float64(vbuf[kd + 3, sj, si]) * h0
+                dsdx = np.float64(sxrow[si]) * w0
+                dsdy = np.float64(syrow[si]) * w0
+                dtdx = np.float64(txrow[si]) * h0
+                dtdy = np.float64(tyrow[si]) * h0
                 rho2 = max(dsdx * dsdx + dtdx * dtdx, dsdy * dsdy + dtdy * dtdy)
                 if rho2 > 1.0 and math.isfinite(rho2):
                     d = min(0.5 * math.log2(rho2), count - 1.0)
@@ -92,11 +106,11 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_m
                 w = levels[lv, 1]
                 h = levels[lv, 2]
                 if filt == FILTER_NEAREST:
-                    k = base + _wrap(h - 1 - np.int64(math.floor(t * h)), h, wrap) * w \
-                        + _wrap(np.int64(math.floor(s * w)), w, wrap)
-                    r += weight * texels[k, 0]
-                    g += weight * texels[k, 1]
-                    b += weight * texels[k, 2]
+                    t00 = tex[base + _wrap(h - 1 - np.int64(math.floor(t * h)), h, wrap) * w
+                              + _wrap(np.int64(math.floor(s * w)), w, wrap)]
+                    r += weight * (t00 & 255)
+                    g += weight * ((t00 >> 8) & 255)
+                    b += weight * ((t00 >> 16) & 255)
                     continue
                 u = s * w - 0.5
                 v = t * h - 0.5
@@ -112,13 +126,15 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_m
                 w10 = weight * a * (1.0 - bb)
                 w01 = weight * (1.0 - a) * bb
                 w11 = weight * a * bb
-                k00 = j0 + i0
-                k10 = j0 + i1
-                k01 = j1 + i0
-                k11 = j1 + i1
-                r += w00 * texels[k00, 0] + w10 * texels[k10, 0] + w01 * texels[k01, 0] + w11 * texels[k11, 0]
-                g += w00 * texels[k00, 1] + w10 * texels[k10, 1] + w01 * texels[k01, 1] + w11 * texels[k11, 1]
-                b += w00 * texels[k00, 2] + w10 * texels[k10, 2] + w01 * texels[k01, 2] + w11 * texels[k11, 2]
-            cbuf[0, j, i] = np.float32(cbuf[0, j, i] * r)
-            cbuf[1, j, i] = np.float32(cbuf[1, j, i] * g)
-            cbuf[2, j, i] = np.float32(cbuf[2, j, i] * b)
+                t00 = tex[j0 + i0]
+                t10 = tex[j0 + i1]
+                t01 = tex[j1 + i0]
+                t11 = tex[j1 + i1]
+                r += w00 * (t00 & 255) + w10 * (t10 & 255) + w01 * (t01 & 255) + w11 * (t11 & 255)
+                g += (w00 * ((t00 >> 8) & 255) + w10 * ((t10 >> 8) & 255) + w01 * ((t01 >> 8) & 255)
+                      + w11 * ((t11 >> 8) & 255))
+                b += (w00 * ((t00 >> 16) & 255) + w10 * ((t10 >> 16) & 255) + w01 * ((t01 >> 16) & 255)
+                      + w11 * ((t11 >> 16) & 255))
+            cr[i] = np.float32(cr[i] * r)
+            cg[i] = np.float32(cg[i] * g)
+            cb[i] = np.float32(cb[i] * b)

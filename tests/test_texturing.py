@@ -47,8 +47,8 @@ def kernel_samples(pyr, s, t, filt, wrap, d=None):
     vbuf[0, 0], vbuf[1, 0] = s, t
     vbuf[2, 0], vbuf[3, 0], vbuf[4, 0], vbuf[5, 0] = d[:, 0], d[:, 2], d[:, 1], d[:, 3]    # the fill's order
     prim = np.zeros((1, k), dtype=np.int32)
-    cbuf = np.ones((3, 1, k), dtype=np.float32)
-    _texture_pass(prim, vbuf, 0, 2, FILTERS[filt], WRAPS[wrap], pyr.texels, pyr.levels,
+    cbuf = np.zeros((3, 1, k), dtype=np.float32)
+    _texture_pass(prim, vbuf, 0, 2, FILTERS[filt], WRAPS[wrap], pyr.texels, pyr.levels, np.ones((1, 4), np.float32),
                   np.array([[0, len(pyr.levels)]], dtype=np.int64), np.zeros(1, dtype=np.int32), 0, 0, 1, k, cbuf)
     return cbuf[:, 0, :].T.astype(np.float64)
 

@@ -8,8 +8,9 @@ into an 8-bit pixel.  Only visible samples are shaded, once each: shading is
 deferred until the tile is drawn.
 
 A general program is evaluated in two passes over a band of samples:
-:func:`_base_pass`, the base colour c0 (the side's colour, a vertex colour, a
-colour-map entry or a texel times the material's colour), then
+:func:`_base_pass`, the base colour c0 (the side's colour, a vertex colour or a
+colour-map entry; for a textured program :func:`surfcli.kernels.texture._texture_pass`,
+a texel times the material's colour), then
 :func:`_light_pass`, lit as the program's shade mode says (none, Gouraud's
 interpolated D and S, flat's per-face D and S, or the whole model per sample
 from the interpolated normal, as :mod:`surfcli.kernels.lighting` states it).
@@ -41,18 +42,17 @@ FAST_CONST = 3         # the finished colour is the side's constant colour (unli
 
 
 @kernel
-def _base_pass(prim, vbuf, prog, uni, cmap, mat, face_mat, r0, c0, hs, ws, cbuf):
+def _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf):
     """cbuf[:, j, i] (3, hs, ws) f4 = the base colour c0 of each drawn sample (r0 + j, c0 + i):
-    the side's colour, the interpolated vertex colour, the colour map's entry for the value,
-    or the material's colour (which :func:`surfcli.kernels.texture._texture_pass` then
-    multiplies by its texture)."""
+    the side's colour, the interpolated vertex colour or the colour map's entry for the value.
+    (A textured program's base colour, material x texel, is
+    :func:`surfcli.kernels.texture._texture_pass`'s.)"""
     base = prog[P_BASE]
     kc = prog[P_COLOR]
     kv = prog[P_VALUE]
     lo = uni[U_CLIM]
     hi = uni[U_CLIM + 1]
     scale = 1.0 / (hi - lo) if hi > lo else 0.0
-    per_face = face_mat.shape[0] > 1
     for j in range(hs):
         sj = r0 + j
         for i in range(ws):
@@ -79,11 +79,6 @@ def _base_pass(prim, vbuf, prog, uni, cmap, mat, face_mat, r0, c0, hs, ws, cbuf)
                     r = np.float32(uni[U_NAN])
                     g = np.float32(uni[U_NAN + 1])
                     b = np.float32(uni[U_NAN + 2])
-            elif base == BASE_TEXTURE:                  # the material's colour; its texels follow
-                m = face_mat[p >> 1] if per_face else 0
-                r = mat[m, 0]
-                g = mat[m, 1]
-                b = mat[m, 2]
             else:
                 at = U_BACK if (p & 1) == 1 else U_FRONT
                 r = np.float32(uni[at])
@@ -258,10 +253,11 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
         nb = min(band, ny - b0)
         r0 = sy0 + b0 * aa                             # the band's first sample row
         if fast == FAST_GENERAL:
-            _base_pass(prim, vbuf, prog, uni, cmap, mat, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
             if prog[P_BASE] == BASE_TEXTURE:
                 _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels,
-                              mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
+                              mat, mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
+            else:
+                _base_pass(prim, vbuf, prog, uni, cmap, r0, sx0, nb * aa, nx * aa, cbuf)
             _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, sx0, nb * aa, nx * aa, cbuf, acc)
         if aa == 1 and not lines:
             _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, sx0, nb, nx, out, oy + b0, ox)

@@ -31,9 +31,12 @@ def _wrap(i, n, wrap):
 
 
 @kernel
-def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_mat, r0, c0, hs, ws, cbuf):
-    """cbuf[:, j, i] *= the texel colour at each drawn sample (r0 + j, c0 + i) whose face's material
-    has a texture (mat_lv[m] = its first level row and level count; face_mat (m,) or (1,) i4).
+def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, face_mat, r0, c0, hs, ws, cbuf):
+    """cbuf[:, j, i] = the base colour of each drawn sample (r0 + j, c0 + i) of a textured program:
+    its face's material colour mat[m, :3] times the texel colour, or the material colour alone
+    where the material has no texture (mat_lv[m] = its first level row and level count;
+    face_mat (m,) or (1,) i4).  (The base and texture passes in one: the material colour
+    is read where it is used.)
 
     (s, t) are the varying planes ku, ku + 1; their derivatives per sample step the planes
     kd .. kd + 3 (ds/dx, ds/dy, dt/dx, dt/dy), which choose the mip level for trilinear
@@ -69,6 +72,9 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_m
             m = face_mat[p >> 1] if per_face else 0
             count = mat_lv[m, 1]
             if count == 0:
+                cr[i] = mat[m, 0]
+                cg[i] = mat[m, 1]
+                cb[i] = mat[m, 2]
                 continue
             first = mat_lv[m, 0]
             s = np.float64(srow[si])
@@ -135,6 +141,6 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat_lv, face_m
                       + w11 * ((t11 >> 8) & 255))
                 b += (w00 * ((t00 >> 16) & 255) + w10 * ((t10 >> 16) & 255) + w01 * ((t01 >> 16) & 255)
                       + w11 * ((t11 >> 16) & 255))
-            cr[i] = np.float32(cr[i] * r)
-            cg[i] = np.float32(cg[i] * g)
-            cb[i] = np.float32(cb[i] * b)
+            cr[i] = np.float32(mat[m, 0] * r)
+            cg[i] = np.float32(mat[m, 1] * g)
+            cb[i] = np.float32(mat[m, 2] * b)

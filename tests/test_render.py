@@ -1050,3 +1050,24 @@ def test_camera_inside_a_torus_clips_and_threads_agree():
     # inside the tube every pixel sees the tube's wall, within the tube's reach
     assert np.all(np.isfinite(a.depth))
     assert a.depth.min() > 0.05 and a.depth.max() < 6.5
+
+
+@pytest.mark.parametrize("aa", [1, 2, 3])
+@pytest.mark.parametrize("threads", [1, 2])
+def test_tiles_without_triangles_are_background(aa, threads):
+    """A small triangle in a big image: most screen tiles hold no triangle and are cleared by
+    the render threads, not beforehand; every pixel outside the triangle's box is the
+    background, and its depth +inf."""
+    tri = Mesh(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]), np.array([[0, 1, 2]]))
+    cam = Camera(1500, 400, look_at(np.array([0.2, 0.2, 10.0]), np.array([0.2, 0.2, 0.0]),
+                                    np.array([0.0, 1.0, 0.0])), orthographic(8.0, 2.0, 1.0, 20.0))
+    bg = (0.2, 0.4, 0.6)
+    for _ in range(3):                                   # new images each time, whatever memory they reuse
+        f = surfcli.render_mesh(tri, camera=cam, background=bg, color=(1, 0, 0), shade="none", aa=aa,
+                                threads=threads)
+        drawn = (f.color != np.round(np.array(bg) * 255).astype(np.uint8)).any(axis=2)
+        rows, cols = np.flatnonzero(drawn.any(axis=1)), np.flatnonzero(drawn.any(axis=0))
+        assert 90 < len(rows) <= 101 and 90 < len(cols) <= 101        # only the triangle (100 px a side) differs
+        assert tuple(f.color[rows[0] + 3, cols[0] + 1]) == (255, 0, 0)
+        if f.depth is not None:
+            assert np.isinf(f.depth[~drawn]).all() and np.isfinite(f.depth[rows[0] + 3, cols[0] + 1])

@@ -21,7 +21,6 @@ seconds.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -34,12 +33,8 @@ import peers   # noqa: E402
 
 
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = peers.argument_parser(__doc__)
     ap.add_argument("--layers", type=int, default=64)
-    ap.add_argument("--size", default="1920x1080")
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--threads", type=int, default=None,
-                    help="threads for both sides (ours: threads=, llvmpipe: LP_NUM_THREADS)")
     ap.add_argument("--order", choices=["back_to_front", "front_to_back"], default="back_to_front")
     ap.add_argument("--peer-only", action="store_true", help="skip surfcli even if importable")
     ap.add_argument("--json", default=None)

@@ -31,7 +31,6 @@ benchmarks/out/.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -47,11 +46,7 @@ _FALLBACK_BASE = (0x5c / 255, 0x9c / 255, 0xd6 / 255)
 
 
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--threads", type=int, default=None,
-                    help="threads for both sides (ours: threads=, llvmpipe: LP_NUM_THREADS); default: all cores")
-    ap.add_argument("--size", default="1920x1080")
+    ap = peers.argument_parser(__doc__)
     ap.add_argument("--subdivide", type=int, default=3)
     ap.add_argument("--mesh", type=Path, default=common.DEFAULT_MESH)
     ap.add_argument("--specular", type=float, default=0.3, help="KS, the highlight strength (0..1)")
@@ -84,15 +79,8 @@ def main(argv=None) -> dict:
     surfcli, why = (None, "--peer-only") if args.peer_only else common.import_ours("mesh", "render", "shading")
     if surfcli is not None and not all(hasattr(surfcli.render, f) for f in ("_lights", "_eye", "_base_colors")):
         surfcli, why = None, "surfcli.render lacks _lights/_eye/_base_colors (needed for the peer's lights)"
-    if surfcli is None:
-        common.skip_ours(why)
-        res["ours_skipped"] = why
-    else:
-        print(f"surfcli: {Path(surfcli.__file__).parent}; {peers.kernels_line()}")
-
-    lp = peers.open_llvmpipe(args.threads, res)
-    if surfcli is None and lp is None:
-        print("nothing to run")
+    lp, runnable = peers.open_sides(surfcli, why, args.threads, res)
+    if not runnable:
         return res
 
     vertices, faces = common.load_mesh(args.mesh, args.subdivide)

@@ -23,7 +23,6 @@ written to benchmarks/out/.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -36,11 +35,7 @@ import peers   # noqa: E402
 
 
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--threads", type=int, default=None,
-                    help="threads for both sides (ours: threads=, llvmpipe: LP_NUM_THREADS); default: all cores")
-    ap.add_argument("--size", default="1920x1080")
+    ap = peers.argument_parser(__doc__)
     ap.add_argument("--subdivide", type=int, default=3)
     ap.add_argument("--mesh", type=Path, default=common.DEFAULT_MESH)
     ap.add_argument("--peer-only", action="store_true", help="skip surfcli even if importable")
@@ -91,15 +86,8 @@ def main(argv=None) -> dict:
             surfcli, why = None, f"surfcli.raster has no rasterize yet ({exc})"
     elif surfcli is not None and not hasattr(surfcli, "render_mesh"):
         surfcli, why = None, "surfcli has no render_mesh yet"
-    if surfcli is None:
-        common.skip_ours(why)
-        res["ours_skipped"] = why
-    else:
-        print(f"surfcli: {Path(surfcli.__file__).parent}")
-
-    lp = peers.open_llvmpipe(args.threads, res)
-    if surfcli is None and lp is None:
-        print("nothing to run")
+    lp, runnable = peers.open_sides(surfcli, why, args.threads, res)
+    if not runnable:
         return res
 
     vertices, faces = common.load_mesh(args.mesh, args.subdivide)

@@ -36,7 +36,6 @@ points at surfcli's level of detail.  Images go to benchmarks/out/.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -52,11 +51,7 @@ FILTERS = ("nearest", "bilinear", "trilinear")
 
 
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--threads", type=int, default=None,
-                    help="threads for both sides (ours: threads=, llvmpipe: LP_NUM_THREADS); default: all cores")
-    ap.add_argument("--size", default="1920x1080")
+    ap = peers.argument_parser(__doc__)
     ap.add_argument("--mesh", default="fuze",
                     help="fuze, capsule (from ../shared/meshes) or the path of a textured mesh file")
     ap.add_argument("--shade", default="none,gouraud",
@@ -117,15 +112,8 @@ def main(argv=None) -> dict:
         common.import_ours("mesh", "render", "shading", "texture")
     if surfcli is not None and not all(hasattr(surfcli.render, f) for f in ("_lights", "_eye")):
         surfcli, why = None, "surfcli.render lacks _lights/_eye (needed for the peer's lights)"
-    if surfcli is None:
-        common.skip_ours(why)
-        res["ours_skipped"] = why
-    else:
-        print(f"surfcli: {Path(surfcli.__file__).parent}; {peers.kernels_line()}")
-
-    lp = peers.open_llvmpipe(args.threads, res)
-    if surfcli is None and lp is None:
-        print("nothing to run")
+    lp, runnable = peers.open_sides(surfcli, why, args.threads, res)
+    if not runnable:
         return res
 
     def options(shade, cam=None):

@@ -29,6 +29,7 @@ x = 2(i+0.5)/W - 1, y = 1 - 2(j+0.5)/H, so every image read back from OpenGL
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import statistics
@@ -40,6 +41,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
 
 
 class PeerMissing(RuntimeError):
@@ -252,6 +256,32 @@ class GLScene:
                 obj.release()
             except Exception:
                 pass
+
+
+def argument_parser(doc: str) -> argparse.ArgumentParser:
+    """The options every side-by-side llvmpipe benchmark has: --repeats, --threads, --size."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--threads", type=int, default=None,
+                    help="threads for both sides (ours: threads=, llvmpipe: LP_NUM_THREADS); default: all cores")
+    ap.add_argument("--size", default="1920x1080")
+    return ap
+
+
+def open_sides(surfcli, why: str, threads, res: dict) -> "tuple[Llvmpipe | None, bool]":
+    """Report both sides of an llvmpipe benchmark: surfcli (the module, or None and why it is
+    skipped, kept in res["ours_skipped"]) and the peer from :func:`open_llvmpipe`.  Returns
+    (the peer or None, whether there is anything to run)."""
+    if surfcli is None:
+        common.skip_ours(why)
+        res["ours_skipped"] = why
+    else:
+        print(f"surfcli: {Path(surfcli.__file__).parent}; {kernels_line()}")
+    lp = open_llvmpipe(threads, res)
+    if surfcli is None and lp is None:
+        print("nothing to run")
+        return lp, False
+    return lp, True
 
 
 def open_llvmpipe(threads, res: dict) -> "Llvmpipe | None":

@@ -28,7 +28,7 @@ import numpy as np
 from . import kernel
 from .program import OP_ALWAYS, OP_DEPTH, OP_TEST, U_BG
 from .raster import HALF, SUBPIXEL
-from .shade import _shade_resolve
+from .shade import _shade_resolve, _to_byte
 
 # The span kernels index their rows from 0 through slices: with indices known
 # to be non-negative Numba emits no wrap-around code and the compiler
@@ -508,16 +508,16 @@ def _draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, va
     depth_out (H/aa, W/aa) f4 when aa is odd.  The sample buffers then stay in
     cache and a frame needs no full-size ones; tile_w and tile_h must be
     multiples of aa.  A listed tile without triangles is only cleared: out
-    to the background uni[U_BG:U_BG+3] (rounded as floor(255 c + 0.5)),
+    to the background uni[U_BG:U_BG+3] (rounded by :func:`_to_byte`),
     depth_out to +inf.  Returns the number of fragments generated.
     """
     frags = 0
     no_count = np.zeros((1, 1), dtype=np.int32)
     no_lines = np.zeros((1, 1), dtype=np.float32)
     # (scalars, not an array: stores to out could alias an array's bytes, so each would be re-read)
-    bg0 = np.uint8(min(max(math.floor(uni[U_BG] * 255.0 + 0.5), 0.0), 255.0))
-    bg1 = np.uint8(min(max(math.floor(uni[U_BG + 1] * 255.0 + 0.5), 0.0), 255.0))
-    bg2 = np.uint8(min(max(math.floor(uni[U_BG + 2] * 255.0 + 0.5), 0.0), 255.0))
+    bg0 = _to_byte(uni[U_BG])
+    bg1 = _to_byte(uni[U_BG + 1])
+    bg2 = _to_byte(uni[U_BG + 2])
     for tt in range(tiles.shape[0]):
         tile = tiles[tt]
         row0 = (tile // n_tx) * tile_h

@@ -31,46 +31,66 @@ def _wrap(i, n, wrap):
 
 
 @kernel
-def _bilerp(tex, base, w, h, s, t, wrap, weight):
-    """weight x the bilinear sample (GL_LINEAR) at (s, t) of the level of w x h texels starting at
-    texel base of tex (u4 texels, r in the low byte): (r, g, b) in texel units x weight.  The
-    common case, all four texels inside the level, skips the wrapping."""
-    u = s * w - 0.5
-    v = t * h - 0.5
-    u0 = math.floor(u)
-    v0 = math.floor(v)
-    a = u - u0
-    bb = v - v0
-    iu = np.int64(u0)
-    iv = h - 1 - np.int64(v0)                  # image row of GL row v0
-    if 0 <= iu and iu + 1 < w and 1 <= iv and iv < h:
-        k00 = base + iv * w + iu
-        k10 = k00 + 1
-        k01 = k00 - w
-        k11 = k01 + 1
-    else:
-        i0 = _wrap(iu, w, wrap)
-        i1 = _wrap(iu + 1, w, wrap)
-        j0 = _wrap(iv, h, wrap) * w + base
-        j1 = _wrap(iv - 1, h, wrap) * w + base
-        k00 = j0 + i0
-        k10 = j0 + i1
-        k01 = j1 + i0
-        k11 = j1 + i1
-    w00 = weight * (1.0 - a) * (1.0 - bb)
-    w10 = weight * a * (1.0 - bb)
-    w01 = weight * (1.0 - a) * bb
-    w11 = weight * a * bb
-    t00 = tex[k00]
-    t10 = tex[k10]
-    t01 = tex[k01]
-    t11 = tex[k11]
-    r = w00 * (t00 & 255) + w10 * (t10 & 255) + w01 * (t01 & 255) + w11 * (t11 & 255)
-    g = (w00 * ((t00 >> 8) & 255) + w10 * ((t10 >> 8) & 255) + w01 * ((t01 >> 8) & 255)
-         + w11 * ((t11 >> 8) & 255))
-    b = (w00 * ((t00 >> 16) & 255) + w10 * ((t10 >> 16) & 255) + w01 * ((t01 >> 16) & 255)
-         + w11 * ((t11 >> 16) & 255))
-    return r, g, b
+def _taps(tex, base, w, h, s, t, wrap, taps, e):
+    """taps[4e .. 4e + 3] = the four texels (u4) of the bilinear footprint at (s, t) of the level
+    of w x h texels starting at texel base, each index wrapped (the rare case: a footprint that
+    crosses the level's edge).  Their order: (u0, v0), (u0 + 1, v0), (u0, v0 + 1), (u0 + 1, v0 + 1)
+    in GL's rows (v counted from the bottom)."""
+    iu = np.int64(math.floor(s * w - 0.5))
+    iv = h - 1 - np.int64(math.floor(t * h - 0.5))        # image row of GL row v0
+    i0 = _wrap(iu, w, wrap)
+    i1 = _wrap(iu + 1, w, wrap)
+    j0 = _wrap(iv, h, wrap) * w + base
+    j1 = _wrap(iv - 1, h, wrap) * w + base
+    taps[4 * e] = tex[j0 + i0]
+    taps[4 * e + 1] = tex[j0 + i1]
+    taps[4 * e + 2] = tex[j1 + i0]
+    taps[4 * e + 3] = tex[j1 + i1]
+
+
+@kernel
+def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
+    """For entries e < n, each one bilinear lookup (GL_LINEAR) at (es[e], et[e]) (f8) of the level
+    of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e]:
+    out[c, e] = the weighted channel c (r, g, b) in texel units.  Scratch: ek (n,) i8, taps
+    (4 n,) u4.
+
+    In phases, so that the compiler vectorises the arithmetic: the footprints' first texels
+    (or -1 where a footprint crosses the level's edge), then the texels read (the reads are
+    scalar: no gathers are emitted), then the filter, one channel at a time.  Each phase reads
+    few arrays and writes one, so the compiler's run-time aliasing checks stay within its
+    limit.  The arithmetic is the scalar filter's, operation for operation.
+    """
+    for e in range(n):
+        w = ew[e]
+        h = eh[e]
+        iu = np.int64(math.floor(es[e] * w - 0.5))
+        iv = h - 1 - np.int64(math.floor(et[e] * h - 0.5))
+        inside = (0 <= iu) & (iu + 1 < w) & (1 <= iv) & (iv < h)
+        ek[e] = eb[e] + iv * w + iu if inside else -1
+    for e in range(n):
+        k = ek[e]
+        if k >= 0:
+            w = ew[e]
+            taps[4 * e] = tex[k]
+            taps[4 * e + 1] = tex[k + 1]
+            taps[4 * e + 2] = tex[k - w]
+            taps[4 * e + 3] = tex[k - w + 1]
+        else:
+            _taps(tex, eb[e], ew[e], eh[e], es[e], et[e], wrap, taps, e)
+    for c in range(3):
+        sh = np.uint32(8 * c)
+        oc = out[c]
+        for e in range(n):
+            u = es[e] * ew[e] - 0.5
+            v = et[e] * eh[e] - 0.5
+            a = u - math.floor(u)
+            bb = v - math.floor(v)
+            wt = ewt[e]
+            oc[e] = (wt * (1.0 - a) * (1.0 - bb) * ((taps[4 * e] >> sh) & np.uint32(255))
+                     + wt * a * (1.0 - bb) * ((taps[4 * e + 1] >> sh) & np.uint32(255))
+                     + wt * (1.0 - a) * bb * ((taps[4 * e + 2] >> sh) & np.uint32(255))
+                     + wt * a * bb * ((taps[4 * e + 3] >> sh) & np.uint32(255)))
 
 
 @kernel
@@ -85,17 +105,32 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
     kd .. kd + 3 (ds/dx, ds/dy, dt/dx, dt/dy), which choose the mip level for trilinear
     filtering (GL_LINEAR_MIPMAP_LINEAR, rho = max(|(ds/dx, dt/dx)|, |(ds/dy, dt/dy)|) in
     level-0 texels, lambda = log2 rho).  GL's arithmetic on GL's rows, counted from the
-    bottom: GL row r is image row h - 1 - r.  The loop does all the sampling itself: a
-    helper called per sample with the texture's arrays would take and drop their
-    reference counts every time (:func:`_bilerp` takes one array, the texels).  Rows are
-    taken once per row, a texel is read as one little-endian u4 (r in the low byte), and
-    the material's colour and level 0 are looked up only when the material changes: this
-    loop runs once per visible textured sample.
+    bottom: GL row r is image row h - 1 - r.
+
+    Row by row: a scalar loop chooses each sample's level(s) and queues one bilinear lookup
+    per level (weights 1 - f and f), :func:`_bilinear_batch` filters the row's queue, and a
+    last loop sums each sample's lookups times its material colour.  GL_NEAREST and the
+    untextured materials are written by the first loop.  The material's colour and level 0
+    are looked up only when the material changes.
     """
     per_face = face_mat.shape[0] > 1
     inv = 1.0 / 255.0
     tex = texels.reshape(-1).view(np.uint32)
     trilinear = filt == FILTER_TRILINEAR
+    nearest = filt == FILTER_NEAREST
+    # the row's queue: lookups (two per sample at most) and the samples they belong to
+    es = np.empty(2 * ws)
+    et = np.empty(2 * ws)
+    ew = np.empty(2 * ws, dtype=np.int64)
+    eh = np.empty(2 * ws, dtype=np.int64)
+    eb = np.empty(2 * ws, dtype=np.int64)
+    ewt = np.empty(2 * ws)
+    ek = np.empty(2 * ws, dtype=np.int64)
+    taps = np.empty(8 * ws, dtype=np.uint32)
+    out = np.empty((3, 2 * ws))
+    qi = np.empty(ws, dtype=np.int64)
+    qm = np.empty(ws, dtype=np.int64)
+    q2 = np.empty(ws, dtype=np.bool_)
     mcur = -1
     count = 0
     first = 0
@@ -117,6 +152,8 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
         cr = cbuf[0, j]
         cg = cbuf[1, j]
         cb = cbuf[2, j]
+        ne = 0
+        nq = 0
         for i in range(ws):
             si = c0 + i
             p = prow[si]
@@ -146,6 +183,14 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
                 cg[i] = 0.0
                 cb[i] = 0.0
                 continue
+            if nearest:
+                k = b0 + _wrap(h0 - 1 - np.int64(math.floor(t * h0)), h0, wrap) * w0 \
+                    + _wrap(np.int64(math.floor(s * w0)), w0, wrap)
+                x = tex[k]
+                cr[i] = np.float32(m0 * (inv * (x & 255)))
+                cg[i] = np.float32(m1 * (inv * ((x >> 8) & 255)))
+                cb[i] = np.float32(m2 * (inv * ((x >> 16) & 255)))
+                continue
             f = 0.0
             lo = 0
             if trilinear and count > 1:
@@ -158,24 +203,51 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
                     d = min(0.5 * math.log2(rho2), count - 1.0)
                     lo = int(math.floor(d))
                     f = d - lo
-            if filt == FILTER_NEAREST:
-                k = b0 + _wrap(h0 - 1 - np.int64(math.floor(t * h0)), h0, wrap) * w0 \
-                    + _wrap(np.int64(math.floor(s * w0)), w0, wrap)
-                x = tex[k]
-                r = inv * (x & 255)
-                g = inv * ((x >> 8) & 255)
-                b = inv * ((x >> 16) & 255)
-            elif lo == 0:
-                r, g, b = _bilerp(tex, b0, w0, h0, s, t, wrap, (1.0 - f) * inv)
+            qi[nq] = i
+            qm[nq] = m
+            q2[nq] = f > 0.0
+            nq += 1
+            es[ne] = s
+            et[ne] = t
+            ewt[ne] = (1.0 - f) * inv
+            if lo == 0:
+                eb[ne] = b0
+                ew[ne] = w0
+                eh[ne] = h0
             else:
                 lv = first + lo
-                r, g, b = _bilerp(tex, levels[lv, 0], levels[lv, 1], levels[lv, 2], s, t, wrap, (1.0 - f) * inv)
+                eb[ne] = levels[lv, 0]
+                ew[ne] = levels[lv, 1]
+                eh[ne] = levels[lv, 2]
+            ne += 1
             if f > 0.0:
                 lv = first + min(lo + 1, count - 1)
-                r2, g2, b2 = _bilerp(tex, levels[lv, 0], levels[lv, 1], levels[lv, 2], s, t, wrap, f * inv)
-                r += r2
-                g += g2
-                b += b2
-            cr[i] = np.float32(m0 * r)
-            cg[i] = np.float32(m1 * g)
-            cb[i] = np.float32(m2 * b)
+                es[ne] = s
+                et[ne] = t
+                ewt[ne] = f * inv
+                eb[ne] = levels[lv, 0]
+                ew[ne] = levels[lv, 1]
+                eh[ne] = levels[lv, 2]
+                ne += 1
+        if nq == 0:
+            continue
+        _bilinear_batch(ne, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap)
+        orr = out[0]
+        og = out[1]
+        ob = out[2]
+        e = 0
+        for q in range(nq):
+            i = qi[q]
+            m = qm[q]
+            r = orr[e]
+            g = og[e]
+            b = ob[e]
+            e += 1
+            if q2[q]:
+                r += orr[e]
+                g += og[e]
+                b += ob[e]
+                e += 1
+            cr[i] = np.float32(mat[m, 0] * r)
+            cg[i] = np.float32(mat[m, 1] * g)
+            cb[i] = np.float32(mat[m, 2] * b)

@@ -213,6 +213,43 @@ def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vbuf, k, kx, jl):
         y[k] = dy if mk[k] != 0.0 else oy
 
 
+SHORT_SPAN = 24      # spans up to this many samples take the one-loop path (_span_short)
+
+
+@kernel
+def _span_short(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd, depth, prim, vbuf, jl,
+                test, wdepth, wcolor):
+    """The general span (:func:`_span_mask`, then every varying and derivative) in one loop
+    over the samples, for short spans: there the passes' calls and loop set-up cost more than
+    their vectorised bodies save.  The arithmetic is theirs, operation for operation, so
+    either path gives a sample the same bits.  a_row[:K] holds the row's varyings at the
+    tile's first column (it is overwritten).
+    """
+    always = not test
+    z0 = zc + i0 * dz
+    for k in range(K):
+        a_row[k] = (a_row[k] - lbx0 * a_di[k]) + i0 * a_di[k]
+    for i in range(i0, i1):
+        zf = np.float32(z0 + (i - i0) * dz)
+        m = (zf < depth[jl, i]) | always
+        if not m:
+            continue
+        if wdepth:
+            depth[jl, i] = zf
+        if not wcolor:
+            continue
+        prim[jl, i] = pid
+        if K == 0:
+            continue
+        wv = 1.0 / (wc + i * w_di)
+        for k in range(K):
+            vbuf[k, jl, i] = np.float32((a_row[k] + (i - i0) * a_di[k]) * wv)
+        for k in range(nd):
+            a = np.float64(vbuf[k, jl, i])
+            vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * wv)
+            vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * wv)
+
+
 @kernel
 def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd,
                depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
@@ -452,6 +489,10 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     _span3(i0, i1, pid, zc, z_di, wc, w_di,
                            a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
                            a_row[2] - lbx0 * a_di[2], a_di[2], depth, prim, vbuf, jl, test)
+                elif i1 - i0 <= SHORT_SPAN:
+                    # any other case, a short span: all in one loop
+                    _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd,
+                                depth, prim, vbuf, jl, test, wdepth, wcolor)
                 else:
                     # any other case: depth and id first (the test's outcome
                     # kept in mrow), then one pass per varying

@@ -536,6 +536,9 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             look.vertex_colors, look.back_vertex_colors = lit_f, lit_b
             return look
         prog.set(K.P_LIGHT, nb)
+        if ks == 0:
+            # S is 0 at every vertex: only D is interpolated (the light pass takes S = 0)
+            lit_f, lit_b = lit_f[:, :3], lit_b[:, :3]
         base_planes_b = list(base_planes)
         base_planes.append(lit_f)
         base_planes_b.append(lit_b)

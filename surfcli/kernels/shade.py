@@ -91,8 +91,9 @@ def _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf):
 
 @kernel
 def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, cbuf, acc):
-    """cbuf = clamp(D * cbuf + S) for each drawn sample: D and S interpolated (Gouraud), per
-    face (flat), or the model evaluated from the interpolated normal (Phong).  acc (12,) f8."""
+    """cbuf = clamp(D * cbuf + S) for each drawn sample: D and S interpolated (Gouraud; D alone
+    when KS = 0, S being 0), per face (flat), or the model evaluated from the interpolated
+    normal (Phong).  acc (12,) f8."""
     shade = prog[P_SHADE]
     if shade == SHADE_NONE:
         return
@@ -110,8 +111,11 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
             if p < 0:
                 continue
             if shade == SHADE_VERTEX:
-                for c in range(6):
+                for c in range(3):
                     acc[c] = vbuf[kl + c, sj, si]
+                for c in range(3, 6):
+                    # without specular the program carries D alone
+                    acc[c] = vbuf[kl + c, sj, si] if ks != 0.0 else 0.0
             elif shade == SHADE_FACE:
                 f = p >> 1
                 if (p & 1) == 1:

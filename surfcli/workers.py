@@ -32,9 +32,15 @@ def thread_count(threads: int | None = None) -> int:
     return min(int(threads), MAX_THREADS)
 
 
-def chunks(n: int, parts: int) -> list[tuple[int, int]]:
-    """Split range(n) into at most `parts` contiguous (lo, hi) pieces."""
-    parts = max(1, min(parts, n))
+#: items (vertices, faces) below which a piece is not worth a thread: handing a piece to a
+#: pool thread and back costs about 0.1 ms, the time to project some 10,000 vertices
+MIN_PIECE = 8192
+
+
+def chunks(n: int, parts: int, min_piece: int = MIN_PIECE) -> list[tuple[int, int]]:
+    """Split range(n) into at most `parts` contiguous (lo, hi) pieces of at least `min_piece`
+    items each (one piece when n is smaller)."""
+    parts = max(1, min(parts, n // max(1, min_piece)))
     step = -(-n // parts) if n else 0
     return [(lo, min(n, lo + step)) for lo in range(0, n, step)] if n else []
 
@@ -58,11 +64,23 @@ class Workers:
             self._pool = None
 
     def map(self, fn, items):
-        """[fn(*item) for item in items], run concurrently; results in item order."""
+        """[fn(*item) for item in items], run concurrently; results in item order.
+
+        The first item runs on the calling thread (which would otherwise only wait), the
+        rest on the pool's threads-1 threads.  Every item has finished when map returns or
+        raises, so no piece is still writing into shared buffers afterwards.
+        """
         items = list(items)
         if self.threads == 1 or len(items) <= 1:
             return [fn(*it) for it in items]
         if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="surfcli")
-        futures = [self._pool.submit(fn, *it) for it in items]
-        return [f.result() for f in futures]
+            self._pool = ThreadPoolExecutor(max_workers=self.threads - 1, thread_name_prefix="surfcli")
+        futures = [self._pool.submit(fn, *it) for it in items[1:]]
+        try:
+            first = fn(*items[0])
+        finally:
+            done = [f.exception() for f in futures]        # waits for every piece
+        for f, exc in zip(futures, done):
+            if exc is not None:
+                raise exc
+        return [first] + [f.result() for f in futures]

@@ -213,6 +213,65 @@ def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vbuf, k, kx, jl):
         y[k] = dy if mk[k] != 0.0 else oy
 
 
+@kernel
+def _span_uv3(i0, i1, pid, zc, dz, wc, w_di, w_dj, c0, d0, j0, c1, d1, j1, c2, d2, c3, d3, c4, d4,
+              depth, prim, vbuf, jl, test, wdepth):
+    """The general span's arithmetic (:func:`_span_mask`, :func:`_span_varying`,
+    :func:`_span_deriv`) for five varyings of which the first two have derivatives (texture
+    coordinates and an RGB colour: a textured surface with Gouraud's D), in one branch-free
+    loop over the samples.  c_k, d_k: varying k's plane at the tile's column 0 and per column;
+    j0, j1: the y slopes of the first two.
+    """
+    always = not test
+    d = depth[jl, i0:i1]
+    p = prim[jl, i0:i1]
+    v0 = vbuf[0, jl, i0:i1]
+    v1 = vbuf[1, jl, i0:i1]
+    v2 = vbuf[2, jl, i0:i1]
+    v3 = vbuf[3, jl, i0:i1]
+    v4 = vbuf[4, jl, i0:i1]
+    sx = vbuf[5, jl, i0:i1]
+    sy = vbuf[6, jl, i0:i1]
+    tx = vbuf[7, jl, i0:i1]
+    ty = vbuf[8, jl, i0:i1]
+    z0 = zc + i0 * dz
+    b0 = c0 + i0 * d0
+    b1 = c1 + i0 * d1
+    b2 = c2 + i0 * d2
+    b3 = c3 + i0 * d3
+    b4 = c4 + i0 * d4
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        m = (zf < old) | always
+        d[k] = zf if (m & wdepth) else old
+        po = p[k]
+        p[k] = pid if m else po
+        wv = 1.0 / (wc + (i0 + k) * w_di)
+        a0 = np.float32((b0 + k * d0) * wv)
+        a1 = np.float32((b1 + k * d1) * wv)
+        o = v0[k]
+        v0[k] = a0 if m else o
+        o = v1[k]
+        v1[k] = a1 if m else o
+        o = v2[k]
+        v2[k] = np.float32((b2 + k * d2) * wv) if m else o
+        o = v3[k]
+        v3[k] = np.float32((b3 + k * d3) * wv) if m else o
+        o = v4[k]
+        v4[k] = np.float32((b4 + k * d4) * wv) if m else o
+        e0 = np.float64(a0)
+        e1 = np.float64(a1)
+        o = sx[k]
+        sx[k] = np.float32((d0 - e0 * w_di) * wv) if m else o
+        o = sy[k]
+        sy[k] = np.float32((j0 - e0 * w_dj) * wv) if m else o
+        o = tx[k]
+        tx[k] = np.float32((d1 - e1 * w_di) * wv) if m else o
+        o = ty[k]
+        ty[k] = np.float32((j1 - e1 * w_dj) * wv) if m else o
+
+
 SHORT_SPAN = 24      # spans up to this many samples take the one-loop path (_span_short)
 
 
@@ -489,6 +548,12 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     _span3(i0, i1, pid, zc, z_di, wc, w_di,
                            a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
                            a_row[2] - lbx0 * a_di[2], a_di[2], depth, prim, vbuf, jl, test)
+                elif K == 5 and nd == 2 and wcolor:
+                    # texture coordinates, their derivatives and an RGB colour, in one loop
+                    _span_uv3(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj,
+                              a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                              a_dj[1], a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
+                              a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth)
                 elif i1 - i0 <= SHORT_SPAN:
                     # any other case, a short span: all in one loop
                     _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd,

@@ -52,14 +52,14 @@ def _taps(tex, base, w, h, s, t, wrap, taps, e):
 def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
     """For entries e < n, each one bilinear lookup (GL_LINEAR) at (es[e], et[e]) (f8) of the level
     of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e]:
-    out[c, e] = the weighted channel c (r, g, b) in texel units.  Scratch: ek (n,) i8, taps
+    out[3 e + c] = the weighted channel c (r, g, b) in texel units.  Scratch: ek (n,) i8, taps
     (4 n,) u4.
 
     In phases, so that the compiler vectorises the arithmetic: the footprints' first texels
     (or -1 where a footprint crosses the level's edge), then the texels read (the reads are
-    scalar: no gathers are emitted), then the filter, one channel at a time.  Each phase reads
-    few arrays and writes one, so the compiler's run-time aliasing checks stay within its
-    limit.  The arithmetic is the scalar filter's, operation for operation.
+    scalar: no gathers are emitted), then the filter.  Each phase reads few arrays and writes
+    one, so the compiler's run-time aliasing checks stay within its limit.  The arithmetic
+    is the scalar filter's, operation for operation.
     """
     for e in range(n):
         w = ew[e]
@@ -78,19 +78,26 @@ def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
             taps[4 * e + 3] = tex[k - w + 1]
         else:
             _taps(tex, eb[e], ew[e], eh[e], es[e], et[e], wrap, taps, e)
-    for c in range(3):
-        sh = np.uint32(8 * c)
-        oc = out[c]
-        for e in range(n):
-            u = es[e] * ew[e] - 0.5
-            v = et[e] * eh[e] - 0.5
-            a = u - math.floor(u)
-            bb = v - math.floor(v)
-            wt = ewt[e]
-            oc[e] = (wt * (1.0 - a) * (1.0 - bb) * ((taps[4 * e] >> sh) & np.uint32(255))
-                     + wt * a * (1.0 - bb) * ((taps[4 * e + 1] >> sh) & np.uint32(255))
-                     + wt * (1.0 - a) * bb * ((taps[4 * e + 2] >> sh) & np.uint32(255))
-                     + wt * a * bb * ((taps[4 * e + 3] >> sh) & np.uint32(255)))
+    m8 = np.uint32(255)
+    for e in range(n):
+        u = es[e] * ew[e] - 0.5
+        v = et[e] * eh[e] - 0.5
+        a = u - math.floor(u)
+        bb = v - math.floor(v)
+        wt = ewt[e]
+        w00 = wt * (1.0 - a) * (1.0 - bb)
+        w10 = wt * a * (1.0 - bb)
+        w01 = wt * (1.0 - a) * bb
+        w11 = wt * a * bb
+        t00 = taps[4 * e]
+        t10 = taps[4 * e + 1]
+        t01 = taps[4 * e + 2]
+        t11 = taps[4 * e + 3]
+        out[3 * e] = w00 * (t00 & m8) + w10 * (t10 & m8) + w01 * (t01 & m8) + w11 * (t11 & m8)
+        out[3 * e + 1] = (w00 * ((t00 >> 8) & m8) + w10 * ((t10 >> 8) & m8) + w01 * ((t01 >> 8) & m8)
+                          + w11 * ((t11 >> 8) & m8))
+        out[3 * e + 2] = (w00 * ((t00 >> 16) & m8) + w10 * ((t10 >> 16) & m8) + w01 * ((t01 >> 16) & m8)
+                          + w11 * ((t11 >> 16) & m8))
 
 
 @kernel
@@ -127,7 +134,7 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
     ewt = np.empty(2 * ws)
     ek = np.empty(2 * ws, dtype=np.int64)
     taps = np.empty(8 * ws, dtype=np.uint32)
-    out = np.empty((3, 2 * ws))
+    out = np.empty(6 * ws)
     qi = np.empty(ws, dtype=np.int64)
     qm = np.empty(ws, dtype=np.int64)
     q2 = np.empty(ws, dtype=np.bool_)
@@ -232,21 +239,18 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
         if nq == 0:
             continue
         _bilinear_batch(ne, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap)
-        orr = out[0]
-        og = out[1]
-        ob = out[2]
         e = 0
         for q in range(nq):
             i = qi[q]
             m = qm[q]
-            r = orr[e]
-            g = og[e]
-            b = ob[e]
+            r = out[3 * e]
+            g = out[3 * e + 1]
+            b = out[3 * e + 2]
             e += 1
             if q2[q]:
-                r += orr[e]
-                g += og[e]
-                b += ob[e]
+                r += out[3 * e]
+                g += out[3 * e + 1]
+                b += out[3 * e + 2]
                 e += 1
             cr[i] = np.float32(mat[m, 0] * r)
             cg[i] = np.float32(mat[m, 1] * g)

@@ -129,23 +129,14 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     return color, (depth if aa % 2 == 1 else None), stats
 
 
-def _deal(work: np.ndarray, threads: int) -> list[np.ndarray]:
-    """Split the tiles with work (> 0) into `threads` lists of about equal work.
-
-    Tiles go, heaviest first, to the least loaded list.  Which thread fills a
-    tile never changes the picture: tiles do not overlap.
-    """
+def _queue(work: np.ndarray, threads: int) -> np.ndarray:
+    """The tiles with work (> 0) in the order the threads take them: heaviest first (so that
+    the last tiles taken are small and the threads finish together), or in tile order for one
+    thread.  Which thread fills a tile never changes the picture: tiles do not overlap."""
     tiles = np.flatnonzero(work)
-    if threads == 1 or len(tiles) <= 1:
-        return [tiles.astype(np.int32)]
-    order = tiles[np.argsort(-work[tiles], kind="stable")]
-    load = [0.0] * threads
-    lists: list[list[int]] = [[] for _ in range(threads)]
-    for tile in order.tolist():
-        k = load.index(min(load))
-        lists[k].append(tile)
-        load[k] += float(work[tile])
-    return [np.array(sorted(lst), dtype=np.int32) for lst in lists]
+    if threads > 1:
+        tiles = tiles[np.argsort(-work[tiles], kind="stable")]
+    return tiles.astype(np.int32)
 
 
 CLEAR_WORK = 4.0               # a tile's clear (an empty tile's only work), in triangles
@@ -380,26 +371,27 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
     work = _tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) if T > 1 else per_tile.astype(np.float64)
     if draw is not None:
         work += CLEAR_WORK          # every tile, empty ones too, is written by the threads
-    lists = _deal(work, T)
+    tiles = _queue(work, T)
+    cursor = np.zeros(1, dtype=np.int64)     # the next tile of the queue, taken by whichever thread is free
 
-    def fill(tiles):
+    def fill():
         scratch = np.empty((4, max(K, 1)), dtype=np.float64)
         if draw is None:
             mrow = np.empty(W, dtype=np.float32)
             wrow = np.empty(W, dtype=np.float64)
-            return kr._fill_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
-                                  target.depth, target.prim, target.planes, cnt, op, bool(count), scratch, mrow,
-                                  wrow)
+            return kr._fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f,
+                                  var_b, nd, target.depth, target.prim, target.planes, cnt, op, bool(count),
+                                  scratch, mrow, wrow)
         mrow = np.empty(tile_w, dtype=np.float32)
         wrow = np.empty(tile_w, dtype=np.float64)
         depth = np.empty((tile_h, tile_w), dtype=np.float32)
         prim = np.empty((tile_h, tile_w), dtype=np.int32)
         vbuf = np.empty((planes, tile_h, tile_w), dtype=np.float32)
-        return kr._draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
-                              depth, prim, vbuf, op, scratch, mrow, wrow, *draw["program"], draw["aa"],
+        return kr._draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b,
+                              nd, depth, prim, vbuf, op, scratch, mrow, wrow, *draw["program"], draw["aa"],
                               draw["out"], draw["depth_out"])
 
-    frags = workers.map(fill, [(t,) for t in lists if len(t)])
+    frags = workers.map(fill, [()] * min(T, len(tiles)))
     return {"triangles": m, "culled": culled, "clipped": nclip, "exact_clipped": len(exact), "drawn": drawn,
             "fragments": int(sum(frags))}
 

@@ -514,7 +514,7 @@ def test_shade_points_kernel_matches_numpy_reference():
     from surfcli.shading import shade_points
     from surfcli.workers import Workers
     rng = np.random.default_rng(11)
-    k = 5000
+    k = 20000                                            # more than one piece for two threads
     pts = rng.uniform(-2, 2, size=(k, 3))
     nrm = rng.normal(size=(k, 3))
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)

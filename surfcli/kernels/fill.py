@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from . import kernel
+from .atomic import _fetch_add
 from .program import OP_ALWAYS, OP_DEPTH, OP_TEST, U_BG
 from .raster import HALF, SUBPIXEL
 from .shade import _shade_resolve, _to_byte
@@ -577,19 +578,23 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
 
 
 @kernel
-def _fill_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
                 depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
-    """Fill every screen tile listed in tiles (k,) i4 into whole-frame buffers.
+    """Fill screen tiles of the queue tiles (k,) i4 into whole-frame buffers, taking the next
+    tile with cursor[0] (i8, shared by every thread filling this queue) until none is left.
 
     Tile id = ty * n_tx + tx covers sample columns [tx tile_w, (tx+1) tile_w)
     and rows [ty tile_h, (ty+1) tile_h) of the W x H sample grid; its
     triangles are bins[tile_start[id]:tile_start[id+1]], in submission order.
-    No two tiles share a sample, so tiles may be filled concurrently.  The
-    buffers are as in :func:`_fill_tile` (the whole frame).  Returns the
-    number of fragments generated.
+    No two tiles share a sample, so tiles may be filled concurrently, and which
+    thread fills a tile never changes the picture.  The buffers are as in
+    :func:`_fill_tile` (the whole frame).  Returns the number of fragments generated.
     """
     frags = 0
-    for tt in range(tiles.shape[0]):
+    while True:
+        tt = _fetch_add(cursor, np.int64(1))
+        if tt >= tiles.shape[0]:
+            break
         tile = tiles[tt]
         row0 = (tile // n_tx) * tile_h
         col0 = (tile % n_tx) * tile_w
@@ -600,11 +605,12 @@ def _fill_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, va
 
 
 @kernel
-def _draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
                 depth, prim, vbuf, op, scratch, mrow, wrow,
                 prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
                 aa, out, depth_out):
-    """Fill and shade the tiles listed in tiles, one tile's buffers at a time.
+    """Fill and shade the tiles of the queue tiles (taken with cursor as in :func:`_fill_tiles`), one
+    tile's buffers at a time.
 
     As :func:`_fill_tiles`, but depth, prim and vbuf are one tile's worth
     (tile_h, tile_w), cleared before each tile and, once its triangles are
@@ -624,7 +630,10 @@ def _draw_tiles(tiles, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, va
     bg0 = _to_byte(uni[U_BG])
     bg1 = _to_byte(uni[U_BG + 1])
     bg2 = _to_byte(uni[U_BG + 2])
-    for tt in range(tiles.shape[0]):
+    while True:
+        tt = _fetch_add(cursor, np.int64(1))
+        if tt >= tiles.shape[0]:
+            break
         tile = tiles[tt]
         row0 = (tile // n_tx) * tile_h
         row1 = min(H, row0 + tile_h)

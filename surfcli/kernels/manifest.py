@@ -84,12 +84,12 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("out_f", F32M), ("out_b", F32M), ("lo", I8), ("hi", I8), ("ks", F8), ("shininess", F8),
         ("eye", F64V), ("ortho", B1), ("split", B1))),
     "_fill_tiles": ("fill", "int64", (
-        ("tiles", I32V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
+        ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
         ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
         ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("cnt", I32M), ("op", I8),
         ("do_count", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V))),
     "_draw_tiles": ("fill", "int64", (
-        ("tiles", I32V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
+        ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
         ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
         ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("op", I8),
         ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,

@@ -1,0 +1,91 @@
+"""The thread pool, the range splitting and the atomic tile queue the render threads share."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from surfcli.workers import MIN_PIECE, Workers, chunks
+
+
+@pytest.mark.parametrize("n, parts", [(0, 4), (1, 4), (MIN_PIECE - 1, 8), (2 * MIN_PIECE, 8), (10 ** 6, 3),
+                                      (10 ** 6, 64)])
+def test_chunks_cover_the_range_in_pieces_worth_a_thread(n, parts):
+    pieces = chunks(n, parts)
+    covered = [i for lo, hi in pieces for i in range(lo, hi)] if n < 10 ** 5 else None
+    assert len(pieces) <= max(1, parts)
+    if n:
+        assert pieces[0][0] == 0 and pieces[-1][1] == n
+        assert all(a[1] == b[0] for a, b in zip(pieces, pieces[1:]))
+        assert len(pieces) == 1 or min(hi - lo for lo, hi in pieces[:-1]) >= MIN_PIECE
+    else:
+        assert pieces == []
+    if covered is not None:
+        assert covered == list(range(n))
+
+
+def test_small_ranges_stay_in_one_piece_and_large_ones_split():
+    assert len(chunks(MIN_PIECE, 8)) == 1
+    assert len(chunks(8 * MIN_PIECE, 8)) == 8
+    assert len(chunks(100, 8, min_piece=1)) == 8
+
+
+def test_map_runs_the_first_item_on_the_calling_thread_and_keeps_order():
+    me = threading.get_ident()
+    with Workers(3) as w:
+        got = w.map(lambda k: (k, threading.get_ident()), [(k,) for k in range(6)])
+    assert [k for k, _ in got] == list(range(6))
+    assert got[0][1] == me
+    assert any(t != me for _, t in got[1:])
+
+
+def test_map_waits_for_every_item_before_raising():
+    done = []
+    gate = threading.Event()
+
+    def job(k):
+        if k == 0:
+            raise RuntimeError("first piece failed")
+        gate.wait(0.2)
+        done.append(k)
+        return k
+
+    with Workers(2) as w:
+        with pytest.raises(RuntimeError, match="first piece failed"):
+            w.map(job, [(0,), (1,), (2,)])
+        assert sorted(done) == [1, 2]        # nothing is still running once map has raised
+
+
+def test_fetch_add_hands_each_item_to_exactly_one_thread():
+    numba = pytest.importorskip("numba")
+    from surfcli.kernels.atomic import _fetch_add
+
+    @numba.njit(nogil=True)
+    def drain(cursor, n, owner, me):
+        taken = 0
+        while True:
+            i = _fetch_add(cursor, np.int64(1))
+            if i >= n:
+                return taken
+            owner[i] += me                    # each item is written by the one thread that took it
+            taken += 1
+
+    n = 4_000_000                             # long enough for the threads to race (a plain
+    threads = 4                               # read-add-write loses about a fifth of the takes here)
+    cursor = np.zeros(1, dtype=np.int64)
+    owner = np.zeros(n, dtype=np.int64)
+    drain(np.zeros(1, dtype=np.int64), 1, np.zeros(1, dtype=np.int64), 1)     # compile outside the race
+    start = threading.Barrier(threads)       # all threads take from the queue at once
+
+    def run(me):
+        start.wait()
+        return drain(cursor, n, owner, me)
+
+    with Workers(threads) as w:
+        taken = w.map(run, [(1 << k,) for k in range(threads)])
+    assert sum(taken) == n
+    assert cursor[0] == n + threads           # one failed take per thread at the end
+    assert set(np.unique(owner)) <= {1 << k for k in range(threads)}   # never two owners, never none
+    assert (owner != 0).all()

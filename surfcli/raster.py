@@ -111,7 +111,7 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
         raise ValueError("face indices out of range")
     var_f = _as_varyings(varyings, n, "varyings")
     var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
-    # every tile is dealt to the threads, and those without triangles are cleared
+    # every tile is queued for the threads, and those without triangles are cleared
     # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
     color = np.empty((int(height), int(width), 3), dtype=np.uint8)
     depth = np.empty((int(height), int(width)), dtype=np.float32)
@@ -146,7 +146,7 @@ MAX_PAIRS_FOR_AREA = 200_000    # (triangle, tile) pairs up to which the covered
 
 def _tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) -> np.ndarray:
     """Each tile's estimated work: its triangles, a constant, and (when the bins are short) the
-    samples its triangles' boxes cover in it, so that a few large triangles are dealt as fairly
+    samples its triangles' boxes cover in it, so that a few large triangles are queued as fairly
     as many small ones."""
     work = per_tile.astype(np.float64)
     busy = per_tile > 0
@@ -364,7 +364,7 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
                                           bins, True, lo, hi),
                 [(c, lo, hi) for c, (lo, hi) in enumerate(face_chunks)])
 
-    # 5. fill the tiles: each thread gets a fixed list, balanced by triangle count
+    # 5. fill the tiles: the threads take them from one queue, the heaviest (by estimated work) first
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
     planes = K + 2 * nd

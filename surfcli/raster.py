@@ -140,27 +140,15 @@ def _queue(work: np.ndarray, threads: int) -> np.ndarray:
 
 
 CLEAR_WORK = 4.0               # a tile's clear (an empty tile's only work), in triangles
-SAMPLES_PER_TRIANGLE = 8.0      # the fill and shade of this many samples cost about one triangle's setup
-MAX_PAIRS_FOR_AREA = 200_000    # (triangle, tile) pairs up to which the covered area is estimated
+BUSY_WORK = 64.0               # a drawn tile's clear, shading and resolve, in triangles
 
 
-def _tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) -> np.ndarray:
-    """Each tile's estimated work: its triangles, a constant, and (when the bins are short) the
-    samples its triangles' boxes cover in it, so that a few large triangles are queued as fairly
-    as many small ones."""
-    work = per_tile.astype(np.float64)
-    busy = per_tile > 0
-    work[busy] += 64.0
-    if 0 < len(bins) <= MAX_PAIRS_FOR_AREA:
-        tile = np.repeat(np.arange(len(per_tile)), per_tile)
-        box = tri[bins, 4:8].astype(np.int64)                 # inclusive pixel bounds x0, y0, x1, y1
-        tx0 = (tile % n_tx) * tile_w
-        ty0 = (tile // n_tx) * tile_h
-        w = np.minimum(box[:, 2], np.minimum(tx0 + tile_w, W) - 1) - np.maximum(box[:, 0], tx0) + 1
-        h = np.minimum(box[:, 3], np.minimum(ty0 + tile_h, H) - 1) - np.maximum(box[:, 1], ty0) + 1
-        area = np.bincount(tile, weights=np.maximum(w, 0) * np.maximum(h, 0), minlength=len(per_tile))
-        work += np.minimum(area, tile_w * tile_h) / SAMPLES_PER_TRIANGLE
-    return work
+def _tile_work(per_tile) -> np.ndarray:
+    """Each tile's estimated work, for the order of the queue: its triangles and a constant for
+    the rest of a drawn tile.  Rough on purpose: the threads take tiles as they become free,
+    so a misjudged tile costs at most one tile's time at the end (an estimate from the
+    triangles' areas cost about 1 ms at 10,000 triangles, more than it saved)."""
+    return per_tile + BUSY_WORK * (per_tile > 0)
 
 
 def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back=None,
@@ -368,7 +356,7 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
     cnt = target.count if count else np.zeros((1, 1), dtype=np.int32)
     K = var_f.shape[1]
     planes = K + 2 * nd
-    work = _tile_work(per_tile, bins, tri, tile_w, tile_h, n_tx, W, H) if T > 1 else per_tile.astype(np.float64)
+    work = _tile_work(per_tile)
     if draw is not None:
         work += CLEAR_WORK          # every tile, empty ones too, is written by the threads
     tiles = _queue(work, T)

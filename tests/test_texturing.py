@@ -134,6 +134,61 @@ def test_minification_under_perspective_grows_the_level_with_distance():
     assert far.std() < near.std()
 
 
+def test_magnified_trilinear_is_bilinear_on_level_0():
+    """Magnified everywhere (here 4 pixels a texel, under perspective), GL_LINEAR_MIPMAP_LINEAR is
+    GL_LINEAR on level 0: the fill skips such triangles' derivatives, and the picture must not
+    change for it.  (A stale or misread derivative plane would pick a coarser level.)"""
+    rng = np.random.default_rng(5)
+    tex = Texture(rgba(rng, 32, 32))
+    mesh = square(4, 4)
+    for kwargs in (dict(azimuth=20, elevation=70), dict(azimuth=-35, elevation=50)):
+        pics = [surfcli.render_mesh(mesh, texture=tex, texture_filter=filt, shade="none", aa=1, size=(400, 300),
+                                    **kwargs).color for filt in ("trilinear", "bilinear")]
+        assert np.array_equal(pics[0], pics[1])
+        assert len(np.unique(pics[0].reshape(-1, 3), axis=0)) > 100        # the texture is really drawn
+
+
+def test_lod_bound_holds_inside_the_triangle():
+    """_lod_needed says a triangle needs no level of detail only when rho^2 < 1 at every point of it,
+    checked against the exact derivatives of perspective-correct interpolation at random points."""
+    from surfcli.kernels.fill import _lod_needed
+    rng = np.random.default_rng(9)
+    said_magnified = said_needed = 0
+    for _ in range(400):
+        X = rng.uniform(0, 64, 3)
+        Y = rng.uniform(0, 64, 3)
+        iw = rng.uniform(0.05, 1.0, 3)                     # 1/w at the corners
+        s = rng.uniform(-1, 2, 3) * rng.choice([0.01, 0.1, 1.0])
+        t = rng.uniform(-1, 2, 3) * rng.choice([0.01, 0.1, 1.0])
+        sw, sh = rng.choice([16.0, 256.0, 2048.0], 2)
+        # plane slopes per pixel of A = a / w and Wq = 1 / w
+        M = np.column_stack([X, Y, np.ones(3)])
+        if abs(np.linalg.det(M)) < 1.0:
+            continue
+        w_di, w_dj, w0 = np.linalg.solve(M, iw)
+        s_di, s_dj, s0 = np.linalg.solve(M, s * iw)
+        t_di, t_dj, t0 = np.linalg.solve(M, t * iw)
+        needed = _lod_needed(iw[0], iw[1], iw[2], s[0], s[1], s[2], t[0], t[1], t[2], s_di, s_dj, t_di, t_dj,
+                             w_di, w_dj, sw, sh)
+        lam = rng.dirichlet(np.ones(3), 500)
+        lam = np.vstack([lam, np.eye(3)])
+        px, py = lam @ X, lam @ Y
+        Wq = w_di * px + w_dj * py + w0
+        a_s = (s_di * px + s_dj * py + s0) / Wq
+        a_t = (t_di * px + t_dj * py + t0) / Wq
+        dsdx, dsdy = (s_di - a_s * w_di) / Wq, (s_dj - a_s * w_dj) / Wq
+        dtdx, dtdy = (t_di - a_t * w_di) / Wq, (t_dj - a_t * w_dj) / Wq
+        rho2 = np.maximum((sw * dsdx) ** 2 + (sh * dtdx) ** 2, (sw * dsdy) ** 2 + (sh * dtdy) ** 2)
+        if not needed:
+            said_magnified += 1
+            assert rho2.max() < 1.0
+        else:
+            said_needed += 1
+    assert said_magnified > 20 and said_needed > 20          # both answers were exercised
+    assert _lod_needed(0.0, 1.0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1.0, 1.0)      # no 1/w > 0: needed
+    assert _lod_needed(1.0, 1.0, 1.0, 0, 0, 0, 0, 0, 0, np.nan, 0, 0, 0, 0, 0, 1.0, 1.0)  # NaN: needed
+
+
 # ------------------------------------------------------------------ mesh files
 
 def _png(path, rgb):

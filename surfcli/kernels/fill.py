@@ -27,7 +27,7 @@ import numpy as np
 
 from . import kernel
 from .atomic import _fetch_add
-from .program import OP_ALWAYS, OP_DEPTH, OP_TEST, U_BG
+from .program import BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_DEPTH, OP_TEST, P_BASE, P_FILTER, U_BG
 from .raster import HALF, SUBPIXEL
 from .shade import _shade_resolve, _to_byte
 
@@ -273,17 +273,92 @@ def _span_uv3(i0, i1, pid, zc, dz, wc, w_di, w_dj, c0, d0, j0, c1, d1, j1, c2, d
         ty[k] = np.float32((j1 - e1 * w_dj) * wv) if m else o
 
 
+@kernel
+def _span_uv0(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, depth, prim, vbuf, jl, test, wdepth):
+    """:func:`_span_uv` without the derivatives, for a triangle magnified everywhere (see
+    :func:`_fill_tile`): depth, primitive id, the texture coordinates (the same arithmetic)
+    and NaN in the first derivative plane (ds/dx), which says so to the texture pass."""
+    always = not test
+    d = depth[jl, i0:i1]
+    p = prim[jl, i0:i1]
+    ss = vbuf[0, jl, i0:i1]
+    ts = vbuf[1, jl, i0:i1]
+    sxs = vbuf[2, jl, i0:i1]
+    z0 = zc + i0 * dz
+    w0 = wc + i0 * dw
+    b0 = c0 + i0 * d0
+    b1 = c1 + i0 * d1
+    nan = np.float32(np.nan)
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        m = (zf < old) | always
+        d[k] = zf if (m & wdepth) else old
+        po = p[k]
+        p[k] = pid if m else po
+        wv = 1.0 / (w0 + k * dw)
+        o = ss[k]
+        ss[k] = np.float32((b0 + k * d0) * wv) if m else o
+        o = ts[k]
+        ts[k] = np.float32((b1 + k * d1) * wv) if m else o
+        o = sxs[k]
+        sxs[k] = nan if m else o
+
+
+@kernel
+def _span_uv30(i0, i1, pid, zc, dz, wc, w_di, c0, d0, c1, d1, c2, d2, c3, d3, c4, d4, depth, prim, vbuf, jl,
+               test, wdepth):
+    """:func:`_span_uv3` without the derivatives (as :func:`_span_uv0`)."""
+    always = not test
+    d = depth[jl, i0:i1]
+    p = prim[jl, i0:i1]
+    v0 = vbuf[0, jl, i0:i1]
+    v1 = vbuf[1, jl, i0:i1]
+    v2 = vbuf[2, jl, i0:i1]
+    v3 = vbuf[3, jl, i0:i1]
+    v4 = vbuf[4, jl, i0:i1]
+    sx = vbuf[5, jl, i0:i1]
+    z0 = zc + i0 * dz
+    b0 = c0 + i0 * d0
+    b1 = c1 + i0 * d1
+    b2 = c2 + i0 * d2
+    b3 = c3 + i0 * d3
+    b4 = c4 + i0 * d4
+    nan = np.float32(np.nan)
+    for k in range(i1 - i0):
+        zf = np.float32(z0 + k * dz)
+        old = d[k]
+        m = (zf < old) | always
+        d[k] = zf if (m & wdepth) else old
+        po = p[k]
+        p[k] = pid if m else po
+        wv = 1.0 / (wc + (i0 + k) * w_di)
+        o = v0[k]
+        v0[k] = np.float32((b0 + k * d0) * wv) if m else o
+        o = v1[k]
+        v1[k] = np.float32((b1 + k * d1) * wv) if m else o
+        o = v2[k]
+        v2[k] = np.float32((b2 + k * d2) * wv) if m else o
+        o = v3[k]
+        v3[k] = np.float32((b3 + k * d3) * wv) if m else o
+        o = v4[k]
+        v4[k] = np.float32((b4 + k * d4) * wv) if m else o
+        o = sx[k]
+        sx[k] = nan if m else o
+
+
 SHORT_SPAN = 24      # spans up to this many samples take the one-loop path (_span_short)
 
 
 @kernel
-def _span_short(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd, depth, prim, vbuf, jl,
-                test, wdepth, wcolor):
+def _span_short(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd, mark, depth, prim, vbuf,
+                jl, test, wdepth, wcolor):
     """The general span (:func:`_span_mask`, then every varying and derivative) in one loop
     over the samples, for short spans: there the passes' calls and loop set-up cost more than
     their vectorised bodies save.  The arithmetic is theirs, operation for operation, so
     either path gives a sample the same bits.  a_row[:K] holds the row's varyings at the
-    tile's first column (it is overwritten).
+    tile's first column (it is overwritten).  mark: NaN in plane K (no derivatives, see
+    :func:`_fill_tile`).
     """
     always = not test
     z0 = zc + i0 * dz
@@ -308,10 +383,47 @@ def _span_short(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0,
             a = np.float64(vbuf[k, jl, i])
             vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * wv)
             vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * wv)
+        if mark:
+            vbuf[K, jl, i] = np.nan
+
+
+#: a triangle's derivative planes are skipped when its bound on rho^2 is below this (see
+#: _lod_needed): under 1 (magnification) with a margin far above the rounding of the
+#: per-sample arithmetic, so a skipped triangle's samples would all have had rho^2 <= 1
+LOD_MARGIN = 0.99
 
 
 @kernel
-def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd,
+def _lod_needed(iw0, iw1, iw2, s0, s1, s2, t0, t1, t2, s_di, s_dj, t_di, t_dj, w_di, w_dj, sw, sh):
+    """Whether a triangle's texture-coordinate derivatives can matter: False when every sample
+    of it has rho^2 = max((sw ds/dx)^2 + (sh dt/dx)^2, (sw ds/dy)^2 + (sh dt/dy)^2) below
+    LOD_MARGIN, sw x sh being its texture's level-0 size (a magnified triangle, whose
+    level of detail is 0 everywhere).
+
+    The bound: a = A / Wq with A and Wq linear over the triangle, so da/dx = N / Wq^2 with
+    N = dA/dx Wq - A dWq/dx linear too: |N| is largest at a corner, where it is
+    1/w_v (dA/dx - a_v dWq/dx), and Wq is smallest at a corner (Wq > 0 after clipping).
+    iw_v: the corners' 1/w; s_v, t_v their texture coordinates; *_di, *_dj the plane
+    slopes per sample step in x and y of A (s, t) and Wq (w).
+    """
+    q = min(iw0, min(iw1, iw2))
+    if not (q > 0.0):
+        return True
+    sx = max(abs(iw0 * (s_di - s0 * w_di)), max(abs(iw1 * (s_di - s1 * w_di)), abs(iw2 * (s_di - s2 * w_di))))
+    sy = max(abs(iw0 * (s_dj - s0 * w_dj)), max(abs(iw1 * (s_dj - s1 * w_dj)), abs(iw2 * (s_dj - s2 * w_dj))))
+    tx = max(abs(iw0 * (t_di - t0 * w_di)), max(abs(iw1 * (t_di - t1 * w_di)), abs(iw2 * (t_di - t2 * w_di))))
+    ty = max(abs(iw0 * (t_dj - t0 * w_dj)), max(abs(iw1 * (t_dj - t1 * w_dj)), abs(iw2 * (t_dj - t2 * w_dj))))
+    q2 = q * q
+    sx *= sw / q2
+    sy *= sw / q2
+    tx *= sh / q2
+    ty *= sh / q2
+    bound = max(sx * sx + tx * tx, sy * sy + ty * ty)
+    return not (bound < LOD_MARGIN)                     # NaN or inf: needed
+
+
+@kernel
+def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod,
                depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
     """Fill triangles bins[lo:hi] into sample rows [row0, row1) and columns [col0, col1).
 
@@ -320,6 +432,13 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
     generated, when do_count).  var_f / var_b (n, K) f4 are the varyings of the
     outer / inner side.  Scratch: scratch (6, K) f8, mrow and wrow rows as wide
     as the buffers.  Returns the number of fragments generated.
+
+    With nd = 2 (texture coordinates), mat_lod (k, 2) f8 holds each material's
+    level-0 size (0, 0 where the level of detail is not used) and face_mat (m,)
+    or (1,) i4 each face's material: a triangle that :func:`_lod_needed` finds
+    magnified everywhere gets no derivatives, only NaN in the first derivative
+    plane (which a texture's level of detail reads as magnified: the same
+    sampling the derivatives would have chosen).  mat_lod = inf: always written.
     """
     K = var_f.shape[1]
     test = op != OP_ALWAYS
@@ -383,6 +502,8 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
         e2r = E2 + bias2
         var = var_b if (pid & 1) == 1 else var_f
         inv_area = 1.0 / area
+        nd_t = nd
+        mark = False
         z0 = sv[v0, 2]
         z1 = sv[v1, 2]
         z2 = sv[v2, 2]
@@ -407,6 +528,13 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 for k in range(nd):
                     a_di[k] = var[v0, k] * iw0 * fa0 + var[v1, k] * iw1 * fa1 + var[v2, k] * iw2 * fa2
                     a_dj[k] = var[v0, k] * iw0 * fb0 + var[v1, k] * iw1 * fb1 + var[v2, k] * iw2 * fb2
+                if nd == 2:
+                    mm = face_mat[pid >> 1] if face_mat.shape[0] > 1 else 0
+                    if not _lod_needed(iw0, iw1, iw2, var[v0, 0], var[v1, 0], var[v2, 0], var[v0, 1], var[v1, 1],
+                                       var[v2, 1], a_di[0], a_dj[0], a_di[1], a_dj[1], w_di, w_dj,
+                                       mat_lod[mm, 0], mat_lod[mm, 1]):
+                        nd_t = 0
+                        mark = True
             lbx0 = bx0 - ox
             r0_ = e0r
             r1_ = e1r
@@ -442,10 +570,12 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                         for k in range(K):
                             vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
                                                          + q2 * var[v2, k]) * rs)
-                        for k in range(nd):
+                        for k in range(nd_t):
                             a = np.float64(vbuf[k, jl, i])
                             vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * rs)
                             vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * rs)
+                        if mark:
+                            vbuf[K, jl, i] = np.nan
                 r0_ += B0 * SUBPIXEL
                 r1_ += B1 * SUBPIXEL
                 r2_ += B2 * SUBPIXEL
@@ -477,6 +607,13 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 a_base[k] = q0 * l0 + q1 * l1 + q2 * l2
                 a_di[k] = q0 * fa0 + q1 * fa1 + q2 * fa2
                 a_dj[k] = q0 * fb0 + q1 * fb1 + q2 * fb2
+            if nd == 2:
+                mm = face_mat[pid >> 1] if face_mat.shape[0] > 1 else 0
+                if not _lod_needed(iw0, iw1, iw2, var[v0, 0], var[v1, 0], var[v2, 0], var[v0, 1], var[v1, 1],
+                                   var[v2, 1], a_di[0], a_dj[0], a_di[1], a_dj[1], w_di, w_dj,
+                                   mat_lod[mm, 0], mat_lod[mm, 1]):
+                    nd_t = 0
+                    mark = True
         lbx0 = bx0 - ox
         # reciprocal steps: the span ends are estimated by a multiply and
         # made exact with integer checks (no division per row)
@@ -541,8 +678,12 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 if K == 2 and nd == 2 and wcolor:
                     # texture coordinates and their derivatives (a textured surface), in one loop
                     wc = wr - lbx0 * w_di
-                    _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
-                             a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], depth, prim, vbuf, jl, test, wdepth)
+                    if mark:
+                        _span_uv0(i0, i1, pid, zc, z_di, wc, w_di, a_row[0] - lbx0 * a_di[0], a_di[0],
+                                  a_row[1] - lbx0 * a_di[1], a_di[1], depth, prim, vbuf, jl, test, wdepth)
+                    else:
+                        _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
+                                 a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], depth, prim, vbuf, jl, test, wdepth)
                 elif K == 3 and nd == 0 and wdepth and wcolor:
                     # the common case (Gouraud colours), fused into one loop
                     wc = wr - lbx0 * w_di
@@ -551,14 +692,20 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                            a_row[2] - lbx0 * a_di[2], a_di[2], depth, prim, vbuf, jl, test)
                 elif K == 5 and nd == 2 and wcolor:
                     # texture coordinates, their derivatives and an RGB colour, in one loop
-                    _span_uv3(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj,
-                              a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0], a_row[1] - lbx0 * a_di[1], a_di[1],
-                              a_dj[1], a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
-                              a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth)
+                    if mark:
+                        _span_uv30(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di,
+                                   a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                                   a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
+                                   a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth)
+                    else:
+                        _span_uv3(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj,
+                                  a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                                  a_dj[1], a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
+                                  a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth)
                 elif i1 - i0 <= SHORT_SPAN:
                     # any other case, a short span: all in one loop
-                    _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd,
-                                depth, prim, vbuf, jl, test, wdepth, wcolor)
+                    _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd_t,
+                                mark, depth, prim, vbuf, jl, test, wdepth, wcolor)
                 else:
                     # any other case: depth and id first (the test's outcome
                     # kept in mrow), then one pass per varying
@@ -569,8 +716,12 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                             wrow[i] = 1.0 / (wc + i * w_di)
                         for k in range(K):
                             _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf, k, jl)
-                        for k in range(nd):
+                        for k in range(nd_t):
                             _span_deriv(i0, i1, a_di[k], w_di, a_dj[k], w_dj, wrow, mrow, vbuf, k, K + 2 * k, jl)
+                        if mark:
+                            for i in range(i0, i1):
+                                if mrow[i] != 0.0:
+                                    vbuf[K, jl, i] = np.nan
             e0r += B0 * SUBPIXEL
             e1r += B1 * SUBPIXEL
             e2r += B2 * SUBPIXEL
@@ -591,6 +742,8 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     :func:`_fill_tile` (the whole frame).  Returns the number of fragments generated.
     """
     frags = 0
+    one_mat = np.zeros(1, dtype=np.int32)
+    all_lod = np.full((1, 2), np.inf)          # every triangle's derivatives written
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -599,9 +752,23 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         row0 = (tile // n_tx) * tile_h
         col0 = (tile % n_tx) * tile_w
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, min(H, row0 + tile_h), col0,
-                            min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, depth, prim, vbuf,
-                            cnt, op, do_count, scratch, mrow, wrow)
+                            min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, one_mat, all_lod,
+                            depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow)
     return frags
+
+
+@kernel
+def _lod_sizes(prog, levels, mat_lv):
+    """(k, 2) f8: each material's level-0 size where a trilinear texture's level of detail is
+    used, else 0 (its derivatives never matter): the fill's mat_lod (see :func:`_fill_tile`)."""
+    out = np.zeros((mat_lv.shape[0], 2))
+    if prog[P_BASE] != BASE_TEXTURE or prog[P_FILTER] != FILTER_TRILINEAR:
+        return out
+    for m in range(mat_lv.shape[0]):
+        if mat_lv[m, 1] > 1:
+            out[m, 0] = levels[mat_lv[m, 0], 1]
+            out[m, 1] = levels[mat_lv[m, 0], 2]
+    return out
 
 
 @kernel
@@ -630,6 +797,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     bg0 = _to_byte(uni[U_BG])
     bg1 = _to_byte(uni[U_BG + 1])
     bg2 = _to_byte(uni[U_BG + 2])
+    mat_lod = _lod_sizes(prog, levels, mat_lv)
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -662,8 +830,8 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
                 drow[il] = np.inf
                 prow[il] = -1
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
-                            bins, tri, sv, var_f, var_b, nd, depth, prim, vbuf, no_count, op, False,
-                            scratch, mrow, wrow)
+                            bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod, depth, prim, vbuf, no_count, op,
+                            False, scratch, mrow, wrow)
         ny = (row1 - row0) // aa
         nx = (col1 - col0) // aa
         _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,

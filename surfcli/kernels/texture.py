@@ -200,7 +200,9 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
                 continue
             f = 0.0
             lo = 0
-            if trilinear and count > 1:
+            if trilinear and count > 1 and not math.isnan(sxrow[si]):
+                # (ds/dx is NaN where the fill found the triangle magnified everywhere and
+                # wrote no derivatives: the level is 0)
                 dsdx = np.float64(sxrow[si]) * w0
                 dsdy = np.float64(syrow[si]) * w0
                 dtdx = np.float64(txrow[si]) * h0

@@ -103,6 +103,27 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
     ortho = prog[P_ORTHO] == 1
     ks = uni[U_KS]
     shininess = uni[U_SHININESS]
+    if shade == SHADE_VERTEX:
+        # Gouraud's D and S read straight from the planes, row by row (without specular
+        # the program carries D alone)
+        spec = ks != 0.0
+        for j in range(hs):
+            sj = r0 + j
+            prow = prim[sj]
+            cr = cbuf[0, j]
+            cg = cbuf[1, j]
+            cb = cbuf[2, j]
+            for i in range(ws):
+                si = c0 + i
+                if prow[si] < 0:
+                    continue
+                s0 = np.float64(vbuf[kl + 3, sj, si]) if spec else 0.0
+                s1 = np.float64(vbuf[kl + 4, sj, si]) if spec else 0.0
+                s2 = np.float64(vbuf[kl + 5, sj, si]) if spec else 0.0
+                cr[i] = min(max(np.float64(vbuf[kl, sj, si]) * cr[i] + s0, 0.0), 1.0)
+                cg[i] = min(max(np.float64(vbuf[kl + 1, sj, si]) * cg[i] + s1, 0.0), 1.0)
+                cb[i] = min(max(np.float64(vbuf[kl + 2, sj, si]) * cb[i] + s2, 0.0), 1.0)
+        return
     for j in range(hs):
         sj = r0 + j
         for i in range(ws):
@@ -110,13 +131,7 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
             p = prim[sj, si]
             if p < 0:
                 continue
-            if shade == SHADE_VERTEX:
-                for c in range(3):
-                    acc[c] = vbuf[kl + c, sj, si]
-                for c in range(3, 6):
-                    # without specular the program carries D alone
-                    acc[c] = vbuf[kl + c, sj, si] if ks != 0.0 else 0.0
-            elif shade == SHADE_FACE:
+            if shade == SHADE_FACE:
                 f = p >> 1
                 if (p & 1) == 1:
                     for c in range(6):

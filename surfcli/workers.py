@@ -8,6 +8,7 @@ number of threads.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 MAX_THREADS = 1024         # more would only cost thread start-up: the work is split at most this fine
@@ -45,12 +46,41 @@ def chunks(n: int, parts: int, min_piece: int = MIN_PIECE) -> list[tuple[int, in
     return [(lo, min(n, lo + step)) for lo in range(0, n, step)] if n else []
 
 
+#: the process's thread pools by size, made on first use and kept: starting a thread costs
+#: about 0.3 ms here, paid once instead of on every render
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOLS_LOCK = threading.Lock()
+
+
+def _forget_pools() -> None:
+    """In a forked child the parent's pool threads do not exist: start afresh."""
+    global _POOLS_LOCK
+    _POOLS.clear()
+    _POOLS_LOCK = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pools)
+
+
+def _pool(size: int) -> ThreadPoolExecutor:
+    with _POOLS_LOCK:
+        pool = _POOLS.get(size)
+        if pool is None:
+            pool = _POOLS[size] = ThreadPoolExecutor(max_workers=size, thread_name_prefix="surfcli")
+        return pool
+
+
 class Workers:
-    """Runs callables on `threads` threads (inline when threads == 1)."""
+    """Runs callables on `threads` threads (inline when threads == 1).
+
+    The threads beyond the caller's come from a pool shared by the process (one per size),
+    so several Workers, also in several threads at once, may map concurrently; their
+    items never wait for one another.
+    """
 
     def __init__(self, threads: int | None = None):
         self.threads = thread_count(threads)
-        self._pool = None
 
     def __enter__(self):
         return self
@@ -59,9 +89,7 @@ class Workers:
         self.close()
 
     def close(self):
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
+        """Nothing to release (the pool is the process's); kept for the context manager."""
 
     def map(self, fn, items):
         """[fn(*item) for item in items], run concurrently; results in item order.
@@ -73,9 +101,8 @@ class Workers:
         items = list(items)
         if self.threads == 1 or len(items) <= 1:
             return [fn(*it) for it in items]
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=self.threads - 1, thread_name_prefix="surfcli")
-        futures = [self._pool.submit(fn, *it) for it in items[1:]]
+        pool = _pool(self.threads - 1)
+        futures = [pool.submit(fn, *it) for it in items[1:]]
         try:
             first = fn(*items[0])
         finally:

@@ -89,3 +89,33 @@ def test_fetch_add_hands_each_item_to_exactly_one_thread():
     assert cursor[0] == n + threads           # one failed take per thread at the end
     assert set(np.unique(owner)) <= {1 << k for k in range(threads)}   # never two owners, never none
     assert (owner != 0).all()
+
+
+def test_workers_share_the_process_pool_and_map_concurrently():
+    """Two renders' Workers in two threads at once: both finish, each with its own results, and
+    the pool's threads are started once for the process, not per Workers."""
+    import time
+    names = set()
+
+    def job(tag, k):
+        time.sleep(0.01)
+        names.add(threading.current_thread())          # the objects: a new thread is a new object
+        return (tag, k)
+
+    results = {}
+
+    def render(tag):
+        with Workers(2) as w:
+            results[tag] = w.map(job, [(tag, k) for k in range(6)])
+
+    threads = [threading.Thread(target=render, args=(tag,)) for tag in "ab"]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert results == {tag: [(tag, k) for k in range(6)] for tag in "ab"}
+    pool_threads = {t for t in names if t.name.startswith("surfcli")}
+    assert len(pool_threads) == 1            # Workers(2): the caller and one pool thread
+    with Workers(2) as w:
+        w.map(job, [("c", 0), ("c", 1)])
+    assert {t for t in names if t.name.startswith("surfcli")} == pool_threads

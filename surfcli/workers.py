@@ -94,20 +94,47 @@ class Workers:
     def map(self, fn, items):
         """[fn(*item) for item in items], run concurrently; results in item order.
 
-        The first item runs on the calling thread (which would otherwise only wait), the
-        rest on the pool's threads-1 threads.  Every item has finished when map returns or
-        raises, so no piece is still writing into shared buffers afterwards.
+        The calling thread (which would otherwise only wait) and threads-1 pool threads take
+        the items one at a time as they become free, the caller starting with the first.
+        After an item raises, no new item is started; every started item has finished when
+        map returns or raises, so no piece is still writing into shared buffers afterwards.
         """
         items = list(items)
         if self.threads == 1 or len(items) <= 1:
             return [fn(*it) for it in items]
+        results = [None] * len(items)
+        taken = [1]                      # item 0 is the caller's
+        failed = []
+        lock = threading.Lock()
+
+        def take() -> int:
+            with lock:
+                if failed or taken[0] >= len(items):
+                    return -1
+                k = taken[0]
+                taken[0] += 1
+                return k
+
+        def run(k: int) -> None:
+            while k >= 0:
+                try:
+                    results[k] = fn(*items[k])
+                except BaseException as exc:
+                    with lock:
+                        failed.append(exc)
+                    return
+                k = take()
+
+        def helper() -> None:
+            run(take())
+
         pool = _pool(self.threads - 1)
-        futures = [pool.submit(fn, *it) for it in items[1:]]
+        helpers = [pool.submit(helper) for _ in range(min(self.threads - 1, len(items) - 1))]
         try:
-            first = fn(*items[0])
+            run(0)
         finally:
-            done = [f.exception() for f in futures]        # waits for every piece
-        for f, exc in zip(futures, done):
-            if exc is not None:
-                raise exc
-        return [first] + [f.result() for f in futures]
+            for h in helpers:
+                h.result()               # waits for every started item
+        if failed:
+            raise failed[0]
+        return results

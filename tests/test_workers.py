@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -41,21 +42,46 @@ def test_map_runs_the_first_item_on_the_calling_thread_and_keeps_order():
     assert any(t != me for _, t in got[1:])
 
 
-def test_map_waits_for_every_item_before_raising():
-    done = []
-    gate = threading.Event()
+def test_map_waits_for_every_started_item_before_raising():
+    running = []
+    finished = []
+    lock = threading.Lock()
 
     def job(k):
-        if k == 0:
-            raise RuntimeError("first piece failed")
-        gate.wait(0.2)
-        done.append(k)
+        with lock:
+            running.append(k)
+        try:
+            if k == 0:
+                time.sleep(0.05)              # the others start meanwhile
+                raise RuntimeError("first piece failed")
+            time.sleep(0.2)
+            finished.append(k)
+            return k
+        finally:
+            with lock:
+                running.remove(k)
+
+    with Workers(3) as w:
+        with pytest.raises(RuntimeError, match="first piece failed"):
+            w.map(job, [(k,) for k in range(20)])
+    assert running == []                      # nothing is still running once map has raised
+    assert finished and len(finished) < 19    # started items finished; no new ones after the failure
+
+
+def test_map_balances_many_items_over_all_threads():
+    """More items than threads: every thread, the caller's too, keeps taking items (a fixed share
+    per thread would leave one thread with most of the work)."""
+    who = []
+
+    def job(k):
+        time.sleep(0.01)
+        who.append(threading.current_thread())
         return k
 
     with Workers(2) as w:
-        with pytest.raises(RuntimeError, match="first piece failed"):
-            w.map(job, [(0,), (1,), (2,)])
-        assert sorted(done) == [1, 2]        # nothing is still running once map has raised
+        assert w.map(job, [(k,) for k in range(16)]) == list(range(16))
+    counts = sorted(who.count(t) for t in set(who))
+    assert len(counts) == 2 and counts[0] >= 5
 
 
 def test_fetch_add_hands_each_item_to_exactly_one_thread():
@@ -94,7 +120,6 @@ def test_fetch_add_hands_each_item_to_exactly_one_thread():
 def test_workers_share_the_process_pool_and_map_concurrently():
     """Two renders' Workers in two threads at once: both finish, each with its own results, and
     the pool's threads are started once for the process, not per Workers."""
-    import time
     names = set()
 
     def job(tag, k):

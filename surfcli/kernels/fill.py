@@ -114,13 +114,15 @@ def _span3(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, c2, d2, depth, prim, vbu
 
 
 @kernel
-def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, depth, prim, vbuf, jl, test, wdepth):
+def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, depth, prim, vbuf, jl, test, wdepth, deriv):
     """Depth-test columns [i0, i1) of one row and write depth, primitive id, two
     perspective-correct varyings a_k = (c_k + i d_k) / (wc + i dw) (texture
     coordinates) and their screen derivatives da/dx = (d_k - a dw) / Wq,
     da/dy = (j_k - a wj) / Wq, Wq = wc + i dw: the fill of a textured surface
     in one loop (the general path makes five passes over the row).  Every
     sample passes when test is False; the depth is kept when wdepth is False.
+    Without deriv (a triangle magnified everywhere, see :func:`_fill_tile`) the
+    derivatives are not computed and ds/dx is NaN, which says so to the texture pass.
     """
     always = not test
     # the rows are taken here, not by the caller: views made and dropped inside one
@@ -137,6 +139,7 @@ def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, depth, pri
     w0 = wc + i0 * dw
     b0 = c0 + i0 * d0
     b1 = c1 + i0 * d1
+    nan = np.float32(np.nan)
     for k in range(i1 - i0):
         zf = np.float32(z0 + k * dz)
         old = d[k]
@@ -152,13 +155,14 @@ def _span_uv(i0, i1, pid, zc, dz, wc, dw, wj, c0, d0, j0, c1, d1, j1, depth, pri
         o = ts[k]
         ts[k] = np.float32(a1) if m else o
         o = sxs[k]
-        sxs[k] = np.float32((d0 - a0 * dw) * wv) if m else o
-        o = sys_[k]
-        sys_[k] = np.float32((j0 - a0 * wj) * wv) if m else o
-        o = txs[k]
-        txs[k] = np.float32((d1 - a1 * dw) * wv) if m else o
-        o = tys[k]
-        tys[k] = np.float32((j1 - a1 * wj) * wv) if m else o
+        sxs[k] = (np.float32((d0 - a0 * dw) * wv) if deriv else nan) if m else o
+        if deriv:
+            o = sys_[k]
+            sys_[k] = np.float32((j0 - a0 * wj) * wv) if m else o
+            o = txs[k]
+            txs[k] = np.float32((d1 - a1 * dw) * wv) if m else o
+            o = tys[k]
+            tys[k] = np.float32((j1 - a1 * wj) * wv) if m else o
 
 
 @kernel
@@ -216,12 +220,15 @@ def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vbuf, k, kx, jl):
 
 @kernel
 def _span_uv3(i0, i1, pid, zc, dz, wc, w_di, w_dj, c0, d0, j0, c1, d1, j1, c2, d2, c3, d3, c4, d4,
-              depth, prim, vbuf, jl, test, wdepth):
+              depth, prim, vbuf, jl, test, wdepth, deriv):
     """The general span's arithmetic (:func:`_span_mask`, :func:`_span_varying`,
     :func:`_span_deriv`) for five varyings of which the first two have derivatives (texture
     coordinates and an RGB colour: a textured surface with Gouraud's D), in one branch-free
     loop over the samples.  c_k, d_k: varying k's plane at the tile's column 0 and per column;
-    j0, j1: the y slopes of the first two.
+    j0, j1: the y slopes of the first two.  Without deriv, only NaN in ds/dx (as :func:`_span_uv`).
+    Not merged with :func:`_span_uv`: that one takes the derivatives from the unrounded
+    coordinate and 1/Wq stepped from i0, the general path from the stored float32 coordinate
+    and 1/Wq from column 0, and each path keeps the pictures it has always drawn.
     """
     always = not test
     d = depth[jl, i0:i1]
@@ -241,6 +248,7 @@ def _span_uv3(i0, i1, pid, zc, dz, wc, w_di, w_dj, c0, d0, j0, c1, d1, j1, c2, d
     b2 = c2 + i0 * d2
     b3 = c3 + i0 * d3
     b4 = c4 + i0 * d4
+    nan = np.float32(np.nan)
     for k in range(i1 - i0):
         zf = np.float32(z0 + k * dz)
         old = d[k]
@@ -264,87 +272,14 @@ def _span_uv3(i0, i1, pid, zc, dz, wc, w_di, w_dj, c0, d0, j0, c1, d1, j1, c2, d
         e0 = np.float64(a0)
         e1 = np.float64(a1)
         o = sx[k]
-        sx[k] = np.float32((d0 - e0 * w_di) * wv) if m else o
-        o = sy[k]
-        sy[k] = np.float32((j0 - e0 * w_dj) * wv) if m else o
-        o = tx[k]
-        tx[k] = np.float32((d1 - e1 * w_di) * wv) if m else o
-        o = ty[k]
-        ty[k] = np.float32((j1 - e1 * w_dj) * wv) if m else o
-
-
-@kernel
-def _span_uv0(i0, i1, pid, zc, dz, wc, dw, c0, d0, c1, d1, depth, prim, vbuf, jl, test, wdepth):
-    """:func:`_span_uv` without the derivatives, for a triangle magnified everywhere (see
-    :func:`_fill_tile`): depth, primitive id, the texture coordinates (the same arithmetic)
-    and NaN in the first derivative plane (ds/dx), which says so to the texture pass."""
-    always = not test
-    d = depth[jl, i0:i1]
-    p = prim[jl, i0:i1]
-    ss = vbuf[0, jl, i0:i1]
-    ts = vbuf[1, jl, i0:i1]
-    sxs = vbuf[2, jl, i0:i1]
-    z0 = zc + i0 * dz
-    w0 = wc + i0 * dw
-    b0 = c0 + i0 * d0
-    b1 = c1 + i0 * d1
-    nan = np.float32(np.nan)
-    for k in range(i1 - i0):
-        zf = np.float32(z0 + k * dz)
-        old = d[k]
-        m = (zf < old) | always
-        d[k] = zf if (m & wdepth) else old
-        po = p[k]
-        p[k] = pid if m else po
-        wv = 1.0 / (w0 + k * dw)
-        o = ss[k]
-        ss[k] = np.float32((b0 + k * d0) * wv) if m else o
-        o = ts[k]
-        ts[k] = np.float32((b1 + k * d1) * wv) if m else o
-        o = sxs[k]
-        sxs[k] = nan if m else o
-
-
-@kernel
-def _span_uv30(i0, i1, pid, zc, dz, wc, w_di, c0, d0, c1, d1, c2, d2, c3, d3, c4, d4, depth, prim, vbuf, jl,
-               test, wdepth):
-    """:func:`_span_uv3` without the derivatives (as :func:`_span_uv0`)."""
-    always = not test
-    d = depth[jl, i0:i1]
-    p = prim[jl, i0:i1]
-    v0 = vbuf[0, jl, i0:i1]
-    v1 = vbuf[1, jl, i0:i1]
-    v2 = vbuf[2, jl, i0:i1]
-    v3 = vbuf[3, jl, i0:i1]
-    v4 = vbuf[4, jl, i0:i1]
-    sx = vbuf[5, jl, i0:i1]
-    z0 = zc + i0 * dz
-    b0 = c0 + i0 * d0
-    b1 = c1 + i0 * d1
-    b2 = c2 + i0 * d2
-    b3 = c3 + i0 * d3
-    b4 = c4 + i0 * d4
-    nan = np.float32(np.nan)
-    for k in range(i1 - i0):
-        zf = np.float32(z0 + k * dz)
-        old = d[k]
-        m = (zf < old) | always
-        d[k] = zf if (m & wdepth) else old
-        po = p[k]
-        p[k] = pid if m else po
-        wv = 1.0 / (wc + (i0 + k) * w_di)
-        o = v0[k]
-        v0[k] = np.float32((b0 + k * d0) * wv) if m else o
-        o = v1[k]
-        v1[k] = np.float32((b1 + k * d1) * wv) if m else o
-        o = v2[k]
-        v2[k] = np.float32((b2 + k * d2) * wv) if m else o
-        o = v3[k]
-        v3[k] = np.float32((b3 + k * d3) * wv) if m else o
-        o = v4[k]
-        v4[k] = np.float32((b4 + k * d4) * wv) if m else o
-        o = sx[k]
-        sx[k] = nan if m else o
+        sx[k] = (np.float32((d0 - e0 * w_di) * wv) if deriv else nan) if m else o
+        if deriv:
+            o = sy[k]
+            sy[k] = np.float32((j0 - e0 * w_dj) * wv) if m else o
+            o = tx[k]
+            tx[k] = np.float32((d1 - e1 * w_di) * wv) if m else o
+            o = ty[k]
+            ty[k] = np.float32((j1 - e1 * w_dj) * wv) if m else o
 
 
 SHORT_SPAN = 24      # spans up to this many samples take the one-loop path (_span_short)
@@ -678,12 +613,9 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 if K == 2 and nd == 2 and wcolor:
                     # texture coordinates and their derivatives (a textured surface), in one loop
                     wc = wr - lbx0 * w_di
-                    if mark:
-                        _span_uv0(i0, i1, pid, zc, z_di, wc, w_di, a_row[0] - lbx0 * a_di[0], a_di[0],
-                                  a_row[1] - lbx0 * a_di[1], a_di[1], depth, prim, vbuf, jl, test, wdepth)
-                    else:
-                        _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
-                                 a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], depth, prim, vbuf, jl, test, wdepth)
+                    _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
+                             a_row[1] - lbx0 * a_di[1], a_di[1], a_dj[1], depth, prim, vbuf, jl, test, wdepth,
+                             not mark)
                 elif K == 3 and nd == 0 and wdepth and wcolor:
                     # the common case (Gouraud colours), fused into one loop
                     wc = wr - lbx0 * w_di
@@ -692,16 +624,10 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                            a_row[2] - lbx0 * a_di[2], a_di[2], depth, prim, vbuf, jl, test)
                 elif K == 5 and nd == 2 and wcolor:
                     # texture coordinates, their derivatives and an RGB colour, in one loop
-                    if mark:
-                        _span_uv30(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di,
-                                   a_row[0] - lbx0 * a_di[0], a_di[0], a_row[1] - lbx0 * a_di[1], a_di[1],
-                                   a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
-                                   a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth)
-                    else:
-                        _span_uv3(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj,
-                                  a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0], a_row[1] - lbx0 * a_di[1], a_di[1],
-                                  a_dj[1], a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
-                                  a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth)
+                    _span_uv3(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj,
+                              a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0], a_row[1] - lbx0 * a_di[1], a_di[1],
+                              a_dj[1], a_row[2] - lbx0 * a_di[2], a_di[2], a_row[3] - lbx0 * a_di[3], a_di[3],
+                              a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth, not mark)
                 elif i1 - i0 <= SHORT_SPAN:
                     # any other case, a short span: all in one loop
                     _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd_t,

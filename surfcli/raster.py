@@ -118,14 +118,8 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     draw = {"program": program.args(), "aa": aa, "out": color, "depth_out": depth}
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
-    own = workers is None
-    workers = workers or Workers(None)
-    try:
-        stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW if op is None else op,
-                     False, None, workers, tile_w, tile_h, draw, int(derivatives))
-    finally:
-        if own:
-            workers.close()
+    stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW if op is None else op,
+                 False, None, workers or Workers(None), tile_w, tile_h, draw, int(derivatives))
     return color, (depth if aa % 2 == 1 else None), stats
 
 
@@ -243,14 +237,8 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     if count and target.count is None:
         target.count = np.zeros((height, width), dtype=np.int32)
 
-    own = workers is None
-    workers = workers or Workers(threads)
-    try:
-        stats = _run(kr, clip, matrix, faces, width, height, var_f, var_b, CULL_MODES[cull],
-                     int(op), count, target, workers, nd=derivatives)
-    finally:
-        if own:
-            workers.close()
+    stats = _run(kr, clip, matrix, faces, width, height, var_f, var_b, CULL_MODES[cull],
+                 int(op), count, target, workers or Workers(threads), nd=derivatives)
     for key, value in stats.items():
         target.stats[key] = target.stats.get(key, 0) + value
     return target

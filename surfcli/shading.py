@@ -628,15 +628,10 @@ def shade_points(points, normals, lights, front_rgb, back_rgb, workers=None, spe
     out_b = np.empty((k, cols), dtype=np.float32)
     eye = np.zeros(3) if eye is None else np.ascontiguousarray(eye, dtype=np.float64).reshape(3)
     shade = registry.get()._shade
-    own = workers is None
     workers = workers or Workers(1)
-    try:
-        workers.map(lambda lo, hi: shade(pts, nrm, table, base_f, base_b, out_f, out_b, lo, hi, float(specular),
-                                         float(shininess), eye, bool(ortho), bool(split)),
-                    chunks(k, workers.threads))
-    finally:
-        if own:
-            workers.close()
+    workers.map(lambda lo, hi: shade(pts, nrm, table, base_f, base_b, out_f, out_b, lo, hi, float(specular),
+                                     float(shininess), eye, bool(ortho), bool(split)),
+                chunks(k, workers.threads))
     return out_f, out_b
 
 

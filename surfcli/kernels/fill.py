@@ -292,8 +292,8 @@ def _span_short(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0,
     over the samples, for short spans: there the passes' calls and loop set-up cost more than
     their vectorised bodies save.  The arithmetic is theirs, operation for operation, so
     either path gives a sample the same bits.  a_row[:K] holds the row's varyings at the
-    tile's first column (it is overwritten).  mark: NaN in plane K (no derivatives, see
-    :func:`_fill_tile`).
+    tile's first column (it is overwritten).  mark: no derivatives, only NaN in plane K
+    (see :func:`_fill_tile`).
     """
     always = not test
     z0 = zc + i0 * dz
@@ -314,7 +314,7 @@ def _span_short(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0,
         wv = 1.0 / (wc + i * w_di)
         for k in range(K):
             vbuf[k, jl, i] = np.float32((a_row[k] + (i - i0) * a_di[k]) * wv)
-        for k in range(nd):
+        for k in range(0 if mark else nd):
             a = np.float64(vbuf[k, jl, i])
             vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * wv)
             vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * wv)
@@ -437,8 +437,15 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
         e2r = E2 + bias2
         var = var_b if (pid & 1) == 1 else var_f
         inv_area = 1.0 / area
-        nd_t = nd
+        # mark: no derivatives for this triangle, only NaN in plane K (see the docstring);
+        # sw x sh: the level-0 size of its texture, for _lod_needed (nd = 2: texture coordinates)
         mark = False
+        sw = 0.0
+        sh = 0.0
+        if nd == 2:
+            mm = face_mat[pid >> 1] if face_mat.shape[0] > 1 else 0
+            sw = mat_lod[mm, 0]
+            sh = mat_lod[mm, 1]
         z0 = sv[v0, 2]
         z1 = sv[v1, 2]
         z2 = sv[v2, 2]
@@ -463,13 +470,9 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 for k in range(nd):
                     a_di[k] = var[v0, k] * iw0 * fa0 + var[v1, k] * iw1 * fa1 + var[v2, k] * iw2 * fa2
                     a_dj[k] = var[v0, k] * iw0 * fb0 + var[v1, k] * iw1 * fb1 + var[v2, k] * iw2 * fb2
-                if nd == 2:
-                    mm = face_mat[pid >> 1] if face_mat.shape[0] > 1 else 0
-                    if not _lod_needed(iw0, iw1, iw2, var[v0, 0], var[v1, 0], var[v2, 0], var[v0, 1], var[v1, 1],
-                                       var[v2, 1], a_di[0], a_dj[0], a_di[1], a_dj[1], w_di, w_dj,
-                                       mat_lod[mm, 0], mat_lod[mm, 1]):
-                        nd_t = 0
-                        mark = True
+                mark = nd == 2 and not _lod_needed(iw0, iw1, iw2, var[v0, 0], var[v1, 0], var[v2, 0], var[v0, 1],
+                                                   var[v1, 1], var[v2, 1], a_di[0], a_dj[0], a_di[1], a_dj[1],
+                                                   w_di, w_dj, sw, sh)
             lbx0 = bx0 - ox
             r0_ = e0r
             r1_ = e1r
@@ -505,7 +508,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                         for k in range(K):
                             vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
                                                          + q2 * var[v2, k]) * rs)
-                        for k in range(nd_t):
+                        for k in range(0 if mark else nd):
                             a = np.float64(vbuf[k, jl, i])
                             vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * rs)
                             vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * rs)
@@ -542,13 +545,9 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 a_base[k] = q0 * l0 + q1 * l1 + q2 * l2
                 a_di[k] = q0 * fa0 + q1 * fa1 + q2 * fa2
                 a_dj[k] = q0 * fb0 + q1 * fb1 + q2 * fb2
-            if nd == 2:
-                mm = face_mat[pid >> 1] if face_mat.shape[0] > 1 else 0
-                if not _lod_needed(iw0, iw1, iw2, var[v0, 0], var[v1, 0], var[v2, 0], var[v0, 1], var[v1, 1],
-                                   var[v2, 1], a_di[0], a_dj[0], a_di[1], a_dj[1], w_di, w_dj,
-                                   mat_lod[mm, 0], mat_lod[mm, 1]):
-                    nd_t = 0
-                    mark = True
+        mark = nd == 2 and not _lod_needed(iw0, iw1, iw2, var[v0, 0], var[v1, 0], var[v2, 0], var[v0, 1],
+                                           var[v1, 1], var[v2, 1], a_di[0], a_dj[0], a_di[1], a_dj[1], w_di, w_dj,
+                                           sw, sh)
         lbx0 = bx0 - ox
         # reciprocal steps: the span ends are estimated by a multiply and
         # made exact with integer checks (no division per row)
@@ -630,7 +629,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                               a_row[4] - lbx0 * a_di[4], a_di[4], depth, prim, vbuf, jl, test, wdepth, not mark)
                 elif i1 - i0 <= SHORT_SPAN:
                     # any other case, a short span: all in one loop
-                    _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd_t,
+                    _span_short(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd,
                                 mark, depth, prim, vbuf, jl, test, wdepth, wcolor)
                 else:
                     # any other case: depth and id first (the test's outcome
@@ -642,7 +641,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                             wrow[i] = 1.0 / (wc + i * w_di)
                         for k in range(K):
                             _span_varying(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, mrow, vbuf, k, jl)
-                        for k in range(nd_t):
+                        for k in range(0 if mark else nd):
                             _span_deriv(i0, i1, a_di[k], w_di, a_dj[k], w_dj, wrow, mrow, vbuf, k, K + 2 * k, jl)
                         if mark:
                             for i in range(i0, i1):

@@ -111,7 +111,7 @@ class Plan:
     n_segments: int = 0
     threads: int = 1
     extra: int = 0              # bytes already held for the render (textures, colour values)
-    depth_pass: bool = False    # an even aa needs one more pass at 1 sample per pixel for Frame.depth
+    depth_pass: bool = False    # Frame.depth needs one more pass at 1 sample per pixel (surfaces; lines at even aa)
 
     @property
     def planes(self) -> int:
@@ -119,7 +119,8 @@ class Plan:
 
     def bytes(self) -> int:
         """Peak bytes the render allocates: the sample targets, the per-vertex and per-face
-        arrays of the triangle passes, the line passes' arrays, the image and its depth."""
+        arrays of the triangle passes, the line passes' arrays and the image; or, if larger,
+        the depth-only pass that computes :attr:`surfcli.render.Frame.depth` on request."""
         W, H = self.width * self.aa, self.height * self.aa
         planes = self.planes
         per_sample = 4 + 4 + 4 * planes                      # depth, primitive id, varyings
@@ -140,7 +141,11 @@ class Plan:
         line_bytes = 0
         if any(p.primitive == "lines" for p in self.passes):
             line_bytes = self.n_points * (24 * 3 + 8 * 3) + self.n_segments * 8
-        image = self.width * self.height * (3 + 4)
-        main = samples + geometry + line_bytes + image + self.extra
-        depth = W // self.aa * (H // self.aa) * 8 + image if self.depth_pass else 0
+        pixels = self.width * self.height
+        image = pixels * 3
+        # lines keep the depth of each pixel's centre sample (odd aa) from their whole-frame buffers
+        centre = pixels * 4 if self.target == "frame" and self.aa % 2 == 1 else 0
+        main = samples + geometry + line_bytes + image + centre + self.extra
+        # Frame.depth's pass, while the image is held: depth and primitive id, and the eye depth
+        depth = pixels * (8 + 4) + image if self.depth_pass else 0
         return max(main, depth)

@@ -79,7 +79,7 @@ def _as_varyings(v, n, name):
 
 def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, program, varyings=None,
                        varyings_back=None, cull: str = "none", op: int | None = None, derivatives: int = 0,
-                       workers: Workers | None = None):
+                       workers: Workers | None = None, centre_depth: bool = True):
     """Rasterize at aa x aa samples per pixel and shade and resolve tile by tile, straight into an image.
 
     The single-pass path of :func:`surfcli.render.render`: every tile's
@@ -94,7 +94,9 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
 
     Returns (color (height, width, 3) uint8, depth (height, width) float32
     NDC depth of the sample at each pixel centre -- +inf where empty, and only
-    for odd aa (None for even aa) -- , stats).
+    for odd aa and centre_depth (else None) -- , stats).  (Writing the depth
+    costs 5-8% of a textured 1080p frame: render() asks for it only when it
+    is needed, see :attr:`surfcli.render.Frame.depth`.)
     """
     from .kernels import registry
     from .kernels.program import OP_DRAW
@@ -114,13 +116,14 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     # every tile is queued for the threads, and those without triangles are cleared
     # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
     color = np.empty((int(height), int(width), 3), dtype=np.uint8)
-    depth = np.empty((int(height), int(width)), dtype=np.float32)
+    keep = centre_depth and aa % 2 == 1
+    depth = np.empty((int(height), int(width)) if keep else (0, 0), dtype=np.float32)
     draw = {"program": program.args(), "aa": aa, "out": color, "depth_out": depth}
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
     stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW if op is None else op,
                  False, None, workers or Workers(None), tile_w, tile_h, draw, int(derivatives))
-    return color, (depth if aa % 2 == 1 else None), stats
+    return color, (depth if keep else None), stats
 
 
 def _queue(work: np.ndarray, threads: int) -> np.ndarray:

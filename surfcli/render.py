@@ -13,9 +13,11 @@
    each screen tile as soon as it is drawn, so no full-size sample buffers are
    needed; styles with lines draw into whole-frame buffers first).
 
-The eye-space depth map is computed on first access of :attr:`Frame.depth`,
-from the sample at each pixel centre (for an even ``aa`` that needs one more
-depth-only pass at one sample per pixel).
+The eye-space depth map is computed on first access of :attr:`Frame.depth`:
+for a surface by one more depth-only pass at one sample per pixel (writing
+the depth during the render cost 5-8% of a textured frame, for a map few
+renders need), with lines from the sample at each pixel centre of their
+whole-frame buffers (for an even ``aa``, the depth-only pass).
 """
 
 from __future__ import annotations
@@ -396,14 +398,12 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
                 mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
                 points, segments, workers)
         else:
-            color, centre_depth, rstats = raster.rasterize_resolved(
+            color, _, rstats = raster.rasterize_resolved(
                 mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
                 None if look.var_b is look.var_f else look.var_b, cull=settings.cull, op=op,
-                derivatives=look.derivatives, workers=workers)
+                derivatives=look.derivatives, workers=workers, centre_depth=False)
 
             def depth_ndc():
-                if centre_depth is not None:
-                    return centre_depth
                 one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
                                        threads=settings.threads, matrix=mvp)
                 return one.depth
@@ -436,7 +436,8 @@ def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: i
     if lines:
         passes.append(Pass("lines", "lines", OP_DRAW, "none", 0))
     return Plan(width, height, aa, passes, "frame" if lines else "tiles", n_vertices, n_faces, n_points,
-                n_segments, thread_count(settings.threads), extra, depth_pass=aa % 2 == 0)
+                n_segments, thread_count(settings.threads), extra,
+                depth_pass=aa % 2 == 0 or not lines)
 
 
 def max_planes(settings: RenderSettings) -> int:

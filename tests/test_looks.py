@@ -279,7 +279,9 @@ def test_budget_follows_the_pass_plan():
     big = RenderSettings(size=(6000, 4000), aa=3)
     preflight(big)                                        # tiles resolve as drawn: no full-size samples
     need = make_plan(big, 0, 0, max_planes(big)).bytes()
-    assert 6000 * 4000 * 7 <= need < 300 << 20
+    # the peak is Frame.depth's pass at one sample per pixel (15 bytes a pixel with the image):
+    # nowhere near the 9 samples x 12 bytes a pixel of whole-frame sample buffers
+    assert 6000 * 4000 * 15 <= need < 6000 * 4000 * 16
     lines = RenderSettings(size=(6000, 4000), aa=3, style="surface+lines")
     assert make_plan(lines, 0, 0, 3).bytes() > 18000 * 12000 * 8        # whole-frame samples
     with pytest.raises(BudgetError, match="budget"):

@@ -709,7 +709,8 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     drawn, shaded and resolved at once into out (H/aa, W/aa, 3) u1 by
     :func:`surfcli.kernels.shade._shade_resolve` with the program (prog ...
     face_mat, as there); the depth of the sample at each pixel centre goes to
-    depth_out (H/aa, W/aa) f4 when aa is odd.  The sample buffers then stay in
+    depth_out (H/aa, W/aa) f4 when aa is odd and depth_out is not (0, 0) (no
+    depth wanted).  The sample buffers then stay in
     cache and a frame needs no full-size ones; tile_w and tile_h must be
     multiples of aa.  A listed tile without triangles is only cleared: out
     to the background uni[U_BG:U_BG+3] (rounded by :func:`_to_byte`),
@@ -723,6 +724,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     bg1 = _to_byte(uni[U_BG + 1])
     bg2 = _to_byte(uni[U_BG + 2])
     mat_lod = _lod_sizes(prog, levels, mat_lv)
+    centre_depth = aa % 2 == 1 and depth_out.shape[0] > 0
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -741,7 +743,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
                     orow[io, 0] = bg0
                     orow[io, 1] = bg1
                     orow[io, 2] = bg2
-                if aa % 2 == 1:
+                if centre_depth:
                     zrow = depth_out[jo, col0 // aa:col1 // aa]
                     for io in range(zrow.shape[0]):
                         zrow[io] = np.inf
@@ -761,7 +763,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         nx = (col1 - col0) // aa
         _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
                        mat_lv, face_mat, aa, out, row0 // aa, col0 // aa, ny, nx, 0, 0)
-        if aa % 2 == 1:
+        if centre_depth:
             c = aa // 2
             for jo in range(ny):
                 zrow = depth_out[row0 // aa + jo, col0 // aa:col0 // aa + nx]

@@ -98,6 +98,7 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     costs 5-8% of a textured 1080p frame: render() asks for it only when it
     is needed, see :attr:`surfcli.render.Frame.depth`.)
     """
+    from . import buffers
     from .kernels import registry
     from .kernels.program import OP_DRAW
     kr = registry.get()
@@ -115,7 +116,7 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
     # every tile is queued for the threads, and those without triangles are cleared
     # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
-    color = np.empty((int(height), int(width), 3), dtype=np.uint8)
+    color = buffers.image((int(height), int(width), 3))      # a dropped image's pages, when one is held
     keep = centre_depth and aa % 2 == 1
     depth = np.empty((int(height), int(width)) if keep else (0, 0), dtype=np.float32)
     draw = {"program": program.args(), "aa": aa, "out": color, "depth_out": depth}

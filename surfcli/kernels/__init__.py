@@ -112,8 +112,14 @@ def _drop_stale_cache() -> None:
         pass
 
 
-def kernel(fn):
+def kernel(fn=None, *, inline=False):
     """The one Numba policy for every kernel (see the module docstring).
+
+    ``@kernel(inline=True)`` marks a small helper that Numba inlines into its
+    callers before compiling them.  A call that is left in the code returns a
+    status the caller must check, and that error path keeps Numba from
+    pruning the caller's reference counts: every array the caller takes is
+    then counted (two atomic operations) on every call of the caller.
 
     Numba is imported here, on the first kernel definition, so that a process
     using the ahead-of-time extension (:mod:`surfcli.kernels.registry`) never
@@ -125,4 +131,7 @@ def kernel(fn):
 
     if os.environ.get("NUMBA_CACHE_DIR") and not numba.config.CACHE_DIR:
         numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    if fn is None:
+        return lambda f: kernel(f, inline=inline)
+    options = {"inline": "always"} if inline else {}
+    return numba.njit(cache=True, nogil=True, error_model="numpy", **options)(fn)

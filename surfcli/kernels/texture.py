@@ -19,7 +19,7 @@ from . import kernel
 from .program import FILTER_NEAREST, FILTER_TRILINEAR, WRAP_REPEAT
 
 
-@kernel
+@kernel(inline=True)
 def _wrap(i, n, wrap):
     """Texel index i of a level n texels wide: GL_REPEAT or GL_CLAMP_TO_EDGE."""
     if 0 <= i < n:                                     # the common case: no division
@@ -30,25 +30,22 @@ def _wrap(i, n, wrap):
     return min(max(i, 0), n - 1)
 
 
-@kernel
-def _taps(tex, base, w, h, s, t, wrap, taps, e):
-    """taps[4e .. 4e + 3] = the four texels (u4) of the bilinear footprint at (s, t) of the level
-    of w x h texels starting at texel base, each index wrapped (the rare case: a footprint that
-    crosses the level's edge).  Their order: (u0, v0), (u0 + 1, v0), (u0, v0 + 1), (u0 + 1, v0 + 1)
-    in GL's rows (v counted from the bottom)."""
+@kernel(inline=True)
+def _taps(base, w, h, s, t, wrap):
+    """The texel indices of the bilinear footprint at (s, t) of the level of w x h texels starting
+    at texel base, each index wrapped (the rare case: a footprint that crosses the level's edge),
+    in the order (u0, v0), (u0 + 1, v0), (u0, v0 + 1), (u0 + 1, v0 + 1) of GL's rows (v counted
+    from the bottom)."""
     iu = np.int64(math.floor(s * w - 0.5))
     iv = h - 1 - np.int64(math.floor(t * h - 0.5))        # image row of GL row v0
     i0 = _wrap(iu, w, wrap)
     i1 = _wrap(iu + 1, w, wrap)
     j0 = _wrap(iv, h, wrap) * w + base
     j1 = _wrap(iv - 1, h, wrap) * w + base
-    taps[4 * e] = tex[j0 + i0]
-    taps[4 * e + 1] = tex[j0 + i1]
-    taps[4 * e + 2] = tex[j1 + i0]
-    taps[4 * e + 3] = tex[j1 + i1]
+    return j0 + i0, j0 + i1, j1 + i0, j1 + i1
 
 
-@kernel
+@kernel(inline=True)
 def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
     """For entries e < n, each one bilinear lookup (GL_LINEAR) at (es[e], et[e]) (f8) of the level
     of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e]:
@@ -61,43 +58,50 @@ def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
     one, so the compiler's run-time aliasing checks stay within its limit.  The arithmetic
     is the scalar filter's, operation for operation.
     """
-    for e in range(n):
-        w = ew[e]
-        h = eh[e]
-        iu = np.int64(math.floor(es[e] * w - 0.5))
-        iv = h - 1 - np.int64(math.floor(et[e] * h - 0.5))
-        inside = (0 <= iu) & (iu + 1 < w) & (1 <= iv) & (iv < h)
-        ek[e] = eb[e] + iv * w + iu if inside else -1
-    for e in range(n):
-        k = ek[e]
-        if k >= 0:
+    # (one pass of an outer loop: three loops in a row at the top of a function, whose bounds
+    # the compiler merges, keep Numba from pruning the arrays' reference counts)
+    for _ in range(1):
+        for e in range(n):
             w = ew[e]
-            taps[4 * e] = tex[k]
-            taps[4 * e + 1] = tex[k + 1]
-            taps[4 * e + 2] = tex[k - w]
-            taps[4 * e + 3] = tex[k - w + 1]
-        else:
-            _taps(tex, eb[e], ew[e], eh[e], es[e], et[e], wrap, taps, e)
-    m8 = np.uint32(255)
-    for e in range(n):
-        u = es[e] * ew[e] - 0.5
-        v = et[e] * eh[e] - 0.5
-        a = u - math.floor(u)
-        bb = v - math.floor(v)
-        wt = ewt[e]
-        w00 = wt * (1.0 - a) * (1.0 - bb)
-        w10 = wt * a * (1.0 - bb)
-        w01 = wt * (1.0 - a) * bb
-        w11 = wt * a * bb
-        t00 = taps[4 * e]
-        t10 = taps[4 * e + 1]
-        t01 = taps[4 * e + 2]
-        t11 = taps[4 * e + 3]
-        out[3 * e] = w00 * (t00 & m8) + w10 * (t10 & m8) + w01 * (t01 & m8) + w11 * (t11 & m8)
-        out[3 * e + 1] = (w00 * ((t00 >> 8) & m8) + w10 * ((t10 >> 8) & m8) + w01 * ((t01 >> 8) & m8)
-                          + w11 * ((t11 >> 8) & m8))
-        out[3 * e + 2] = (w00 * ((t00 >> 16) & m8) + w10 * ((t10 >> 16) & m8) + w01 * ((t01 >> 16) & m8)
-                          + w11 * ((t11 >> 16) & m8))
+            h = eh[e]
+            iu = np.int64(math.floor(es[e] * w - 0.5))
+            iv = h - 1 - np.int64(math.floor(et[e] * h - 0.5))
+            inside = (0 <= iu) & (iu + 1 < w) & (1 <= iv) & (iv < h)
+            ek[e] = eb[e] + iv * w + iu if inside else -1
+        for e in range(n):
+            k = ek[e]
+            if k >= 0:
+                w = ew[e]
+                taps[4 * e] = tex[k]
+                taps[4 * e + 1] = tex[k + 1]
+                taps[4 * e + 2] = tex[k - w]
+                taps[4 * e + 3] = tex[k - w + 1]
+            else:
+                k00, k10, k01, k11 = _taps(eb[e], ew[e], eh[e], es[e], et[e], wrap)
+                taps[4 * e] = tex[k00]
+                taps[4 * e + 1] = tex[k10]
+                taps[4 * e + 2] = tex[k01]
+                taps[4 * e + 3] = tex[k11]
+        m8 = np.uint32(255)
+        for e in range(n):
+            u = es[e] * ew[e] - 0.5
+            v = et[e] * eh[e] - 0.5
+            a = u - math.floor(u)
+            bb = v - math.floor(v)
+            wt = ewt[e]
+            w00 = wt * (1.0 - a) * (1.0 - bb)
+            w10 = wt * a * (1.0 - bb)
+            w01 = wt * (1.0 - a) * bb
+            w11 = wt * a * bb
+            t00 = taps[4 * e]
+            t10 = taps[4 * e + 1]
+            t01 = taps[4 * e + 2]
+            t11 = taps[4 * e + 3]
+            out[3 * e] = w00 * (t00 & m8) + w10 * (t10 & m8) + w01 * (t01 & m8) + w11 * (t11 & m8)
+            out[3 * e + 1] = (w00 * ((t00 >> 8) & m8) + w10 * ((t10 >> 8) & m8) + w01 * ((t01 >> 8) & m8)
+                              + w11 * ((t11 >> 8) & m8))
+            out[3 * e + 2] = (w00 * ((t00 >> 16) & m8) + w10 * ((t10 >> 16) & m8) + w01 * ((t01 >> 16) & m8)
+                              + w11 * ((t11 >> 16) & m8))
 
 
 @kernel

@@ -37,9 +37,11 @@ def rgba(rng, h, w):
 
 # ------------------------------------------------------------------ the kernel against the reference
 
-def kernel_samples(pyr, s, t, filt, wrap, d=None):
+def kernel_samples(pyr, s, t, filt, wrap, d=None, materials=1):
     """RGB of the texture kernel (the shade stage's texture pass) at samples (s, t) with
-    derivatives d (k, 4) = ds/dx, dt/dx, ds/dy, dt/dy, as one row of samples."""
+    derivatives d (k, 4) = ds/dx, dt/dx, ds/dy, dt/dy, as one row of samples.  With one
+    material the pass takes its fast path; with more (all alike, the faces on the first) its
+    general loop."""
     from surfcli.kernels.texture import _texture_pass
     k = len(s)
     d = np.zeros((k, 4)) if d is None else np.asarray(d, dtype=float)
@@ -48,8 +50,9 @@ def kernel_samples(pyr, s, t, filt, wrap, d=None):
     vbuf[2, 0], vbuf[3, 0], vbuf[4, 0], vbuf[5, 0] = d[:, 0], d[:, 2], d[:, 1], d[:, 3]    # the fill's order
     prim = np.zeros((1, k), dtype=np.int32)
     cbuf = np.zeros((3, 1, k), dtype=np.float32)
-    _texture_pass(prim, vbuf, 0, 2, FILTERS[filt], WRAPS[wrap], pyr.texels, pyr.levels, np.ones((1, 4), np.float32),
-                  np.array([[0, len(pyr.levels)]], dtype=np.int64), np.zeros(1, dtype=np.int32), 0, 0, 1, k, cbuf)
+    _texture_pass(prim, vbuf, 0, 2, FILTERS[filt], WRAPS[wrap], pyr.texels, pyr.levels,
+                  np.ones((materials, 4), np.float32), np.array([[0, len(pyr.levels)]] * materials, dtype=np.int64),
+                  np.zeros(1, dtype=np.int32), 0, 0, 1, k, cbuf)
     return cbuf[:, 0, :].T.astype(np.float64)
 
 
@@ -62,14 +65,39 @@ def reference_rgb(pyr, s, t, filt, wrap, d):
 
 @pytest.mark.parametrize("filt", list(FILTERS))
 @pytest.mark.parametrize("wrap", list(WRAPS))
-def test_kernel_sampling_is_the_reference(filt, wrap):
+@pytest.mark.parametrize("materials", [1, 2])
+def test_kernel_sampling_is_the_reference(filt, wrap, materials):
     rng = np.random.default_rng(7)
     pyr = pyramid(Texture(rgba(rng, 13, 20)))
     s = rng.uniform(-1.5, 2.5, 300)
     t = rng.uniform(-1.5, 2.5, 300)
     d = rng.uniform(-0.4, 0.4, (300, 4)) * rng.choice([0.001, 0.05, 1.0], (300, 1))
-    got = kernel_samples(pyr, s, t, filt, wrap, d)
-    np.testing.assert_allclose(got, reference_rgb(pyr, s, t, filt, wrap, d), atol=2e-6)
+    d[::7, 0] = np.nan                   # no derivatives (a triangle magnified everywhere): level 0
+    got = kernel_samples(pyr, s, t, filt, wrap, d, materials)
+    ref_d = d.copy()
+    ref_d[::7] = 0.0
+    np.testing.assert_allclose(got, reference_rgb(pyr, s, t, filt, wrap, ref_d), atol=2e-6)
+
+
+@pytest.mark.parametrize("filt", list(FILTERS))
+def test_one_material_fast_path_is_the_general_loop_bit_for_bit(filt):
+    """The texture pass has a fast path for a program of one material; the same samples through
+    its general loop (two materials alike) must give the same bits, minified or not, at
+    non-finite coordinates and across the level's edges."""
+    rng = np.random.default_rng(11)
+    pyr = pyramid(Texture(rgba(rng, 64, 48)))
+    k = 2000
+    s = rng.uniform(-1.5, 2.5, k)
+    t = rng.uniform(-1.5, 2.5, k)
+    d = rng.uniform(-0.2, 0.2, (k, 4)) * rng.choice([0.0005, 0.01, 0.1, 1.0], (k, 1))
+    d[::5, 0] = np.nan
+    s[::97] = np.nan
+    t[::89] = np.inf
+    for wrap in WRAPS:
+        one = kernel_samples(pyr, s, t, filt, wrap, d, 1)
+        two = kernel_samples(pyr, s, t, filt, wrap, d, 2)
+        assert np.array_equal(one.view(np.uint64), two.view(np.uint64))
+        assert (one[::97] == 0).all() and len(np.unique(one, axis=0)) > k // 10      # really sampled
 
 
 def test_trilinear_blends_two_levels():

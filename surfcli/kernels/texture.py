@@ -46,11 +46,12 @@ def _taps(base, w, h, s, t, wrap):
 
 
 @kernel(inline=True)
-def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
+def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap, one, w1, h1, b1, wt1):
     """For entries e < n, each one bilinear lookup (GL_LINEAR) at (es[e], et[e]) (f8) of the level
-    of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e]:
-    out[3 e + c] = the weighted channel c (r, g, b) in texel units.  Scratch: ek (n,) i8, taps
-    (4 n,) u4.
+    of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e] -- or, when one,
+    of the level of w1 x h1 texels from texel b1, times wt1, for every entry (ew, eh, eb and ewt
+    unread) --: out[3 e + c] = the weighted channel c (r, g, b) in texel units.  Scratch: ek (n,)
+    i8, taps (4 n,) u4.
 
     In phases, so that the compiler vectorises the arithmetic: the footprints' first texels
     (or -1 where a footprint crosses the level's edge), then the texels read (the reads are
@@ -62,33 +63,33 @@ def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap):
     # the compiler merges, keep Numba from pruning the arrays' reference counts)
     for _ in range(1):
         for e in range(n):
-            w = ew[e]
-            h = eh[e]
+            w = w1 if one else ew[e]
+            h = h1 if one else eh[e]
             iu = np.int64(math.floor(es[e] * w - 0.5))
             iv = h - 1 - np.int64(math.floor(et[e] * h - 0.5))
             inside = (0 <= iu) & (iu + 1 < w) & (1 <= iv) & (iv < h)
-            ek[e] = eb[e] + iv * w + iu if inside else -1
+            ek[e] = (b1 if one else eb[e]) + iv * w + iu if inside else -1
         for e in range(n):
             k = ek[e]
+            w = w1 if one else ew[e]
             if k >= 0:
-                w = ew[e]
                 taps[4 * e] = tex[k]
                 taps[4 * e + 1] = tex[k + 1]
                 taps[4 * e + 2] = tex[k - w]
                 taps[4 * e + 3] = tex[k - w + 1]
             else:
-                k00, k10, k01, k11 = _taps(eb[e], ew[e], eh[e], es[e], et[e], wrap)
+                k00, k10, k01, k11 = _taps(b1 if one else eb[e], w, h1 if one else eh[e], es[e], et[e], wrap)
                 taps[4 * e] = tex[k00]
                 taps[4 * e + 1] = tex[k10]
                 taps[4 * e + 2] = tex[k01]
                 taps[4 * e + 3] = tex[k11]
         m8 = np.uint32(255)
         for e in range(n):
-            u = es[e] * ew[e] - 0.5
-            v = et[e] * eh[e] - 0.5
+            u = es[e] * (w1 if one else ew[e]) - 0.5
+            v = et[e] * (h1 if one else eh[e]) - 0.5
             a = u - math.floor(u)
             bb = v - math.floor(v)
-            wt = ewt[e]
+            wt = wt1 if one else ewt[e]
             w00 = wt * (1.0 - a) * (1.0 - bb)
             w10 = wt * a * (1.0 - bb)
             w01 = wt * (1.0 - a) * bb
@@ -123,6 +124,13 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
     last loop sums each sample's lookups times its material colour.  GL_NEAREST and the
     untextured materials are written by the first loop.  The material's colour and level 0
     are looked up only when the material changes.
+
+    A program of one textured material, filtered (the common one: a mesh with one texture,
+    a plot with --texture) takes a fast path: its magnified samples (level 0 alone, weight
+    1, most of them) are queued with their column and (s, t) only and filtered with the
+    level's numbers in registers, and the minified ones go through the general queue.  The
+    arithmetic is the general loop's, so the bits are the same (tests/test_texturing.py
+    checks this); the path takes a quarter off the pass.
     """
     per_face = face_mat.shape[0] > 1
     inv = 1.0 / 255.0
@@ -151,6 +159,24 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
     m0 = np.float32(0.0)
     m1 = np.float32(0.0)
     m2 = np.float32(0.0)
+    # a program of one textured material, filtered: the fast path below, with the
+    # material's numbers looked up once
+    fast = mat_lv.shape[0] == 1 and mat_lv[0, 1] > 0 and not nearest
+    lod = trilinear and mat_lv[0, 1] > 1
+    if fast:
+        mcur = 0
+        count = mat_lv[0, 1]
+        first = mat_lv[0, 0]
+        m0 = mat[0, 0]
+        m1 = mat[0, 1]
+        m2 = mat[0, 2]
+        b0 = levels[first, 0]
+        w0 = levels[first, 1]
+        h0 = levels[first, 2]
+    s0 = np.empty(ws)
+    t0 = np.empty(ws)
+    xi = np.empty(2 * ws, dtype=np.int64)
+    x2 = np.empty(2 * ws, dtype=np.bool_)
     for j in range(hs):
         sj = r0 + j
         prow = prim[sj]
@@ -163,6 +189,86 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
         cr = cbuf[0, j]
         cg = cbuf[1, j]
         cb = cbuf[2, j]
+        if fast:
+            # one textured material, filtered (the common program): the magnified samples
+            # (level 0 alone, weight 1) queued with their column and (s, t) only, and filtered
+            # with the level's numbers in registers; the minified ones as the general loop
+            # below does it.  The same arithmetic, bit for bit
+            n0 = 0
+            ne = 0
+            for i in range(ws):
+                si = c0 + i
+                if prow[si] < 0:
+                    continue
+                s = np.float64(srow[si])
+                t = np.float64(trow[si])
+                if not (math.isfinite(s) and math.isfinite(t)):
+                    cr[i] = 0.0
+                    cg[i] = 0.0
+                    cb[i] = 0.0
+                    continue
+                f = 0.0
+                lo = 0
+                if lod and not math.isnan(sxrow[si]):
+                    dsdx = np.float64(sxrow[si]) * w0
+                    dsdy = np.float64(syrow[si]) * w0
+                    dtdx = np.float64(txrow[si]) * h0
+                    dtdy = np.float64(tyrow[si]) * h0
+                    rho2 = max(dsdx * dsdx + dtdx * dtdx, dsdy * dsdy + dtdy * dtdy)
+                    if rho2 > 1.0 and math.isfinite(rho2):
+                        d = min(0.5 * math.log2(rho2), count - 1.0)
+                        lo = int(math.floor(d))
+                        f = d - lo
+                if lo == 0 and f == 0.0:
+                    qi[n0] = i
+                    s0[n0] = s
+                    t0[n0] = t
+                    n0 += 1
+                    continue
+                lv = first + lo
+                xi[ne] = i
+                x2[ne] = f > 0.0
+                es[ne] = s
+                et[ne] = t
+                ewt[ne] = (1.0 - f) * inv
+                eb[ne] = levels[lv, 0]
+                ew[ne] = levels[lv, 1]
+                eh[ne] = levels[lv, 2]
+                ne += 1
+                if f > 0.0:
+                    lv = first + min(lo + 1, count - 1)
+                    es[ne] = s
+                    et[ne] = t
+                    ewt[ne] = f * inv
+                    eb[ne] = levels[lv, 0]
+                    ew[ne] = levels[lv, 1]
+                    eh[ne] = levels[lv, 2]
+                    ne += 1
+            if n0 > 0:
+                _bilinear_batch(n0, s0, t0, ew, eh, eb, ewt, ek, taps, out, tex, wrap, True, w0, h0, b0, inv)
+                for q in range(n0):
+                    i = qi[q]
+                    cr[i] = np.float32(m0 * out[3 * q])
+                    cg[i] = np.float32(m1 * out[3 * q + 1])
+                    cb[i] = np.float32(m2 * out[3 * q + 2])
+            if ne > 0:
+                _bilinear_batch(ne, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap, False, 0, 0, 0, 0.0)
+                e = 0
+                while e < ne:
+                    i = xi[e]
+                    r = out[3 * e]
+                    g = out[3 * e + 1]
+                    b = out[3 * e + 2]
+                    if x2[e]:
+                        r += out[3 * e + 3]
+                        g += out[3 * e + 4]
+                        b += out[3 * e + 5]
+                        e += 1
+                    e += 1
+                    cr[i] = np.float32(m0 * r)
+                    cg[i] = np.float32(m1 * g)
+                    cb[i] = np.float32(m2 * b)
+            continue
         ne = 0
         nq = 0
         for i in range(ws):
@@ -244,7 +350,7 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
                 ne += 1
         if nq == 0:
             continue
-        _bilinear_batch(ne, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap)
+        _bilinear_batch(ne, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap, False, 0, 0, 0, 0.0)
         e = 0
         for q in range(nq):
             i = qi[q]

@@ -46,6 +46,25 @@ def _taps(base, w, h, s, t, wrap):
 
 
 @kernel(inline=True)
+def _level(dsdx, dsdy, dtdx, dtdy, w0, h0, count):
+    """(lo, f) of GL_LINEAR_MIPMAP_LINEAR for the derivatives of (s, t) per sample step, with
+    level 0 of w0 x h0 texels and count levels: levels lo and min(lo + 1, count - 1) blended by
+    f, or (0, 0.0) where the texture is magnified (rho <= 1)."""
+    ux = np.float64(dsdx) * w0                 # in level-0 texels
+    uy = np.float64(dsdy) * w0
+    vx = np.float64(dtdx) * h0
+    vy = np.float64(dtdy) * h0
+    rho2 = max(ux * ux + vx * vx, uy * uy + vy * vy)
+    lo = 0
+    f = 0.0
+    if rho2 > 1.0 and math.isfinite(rho2):
+        d = min(0.5 * math.log2(rho2), count - 1.0)
+        lo = int(math.floor(d))
+        f = d - lo
+    return lo, f
+
+
+@kernel(inline=True)
 def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap, one, w1, h1, b1, wt1):
     """For entries e < n, each one bilinear lookup (GL_LINEAR) at (es[e], et[e]) (f8) of the level
     of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e] -- or, when one,
@@ -210,15 +229,7 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
                 f = 0.0
                 lo = 0
                 if lod and not math.isnan(sxrow[si]):
-                    dsdx = np.float64(sxrow[si]) * w0
-                    dsdy = np.float64(syrow[si]) * w0
-                    dtdx = np.float64(txrow[si]) * h0
-                    dtdy = np.float64(tyrow[si]) * h0
-                    rho2 = max(dsdx * dsdx + dtdx * dtdx, dsdy * dsdy + dtdy * dtdy)
-                    if rho2 > 1.0 and math.isfinite(rho2):
-                        d = min(0.5 * math.log2(rho2), count - 1.0)
-                        lo = int(math.floor(d))
-                        f = d - lo
+                    lo, f = _level(sxrow[si], syrow[si], txrow[si], tyrow[si], w0, h0, count)
                 if lo == 0 and f == 0.0:
                     qi[n0] = i
                     s0[n0] = s
@@ -313,15 +324,7 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
             if trilinear and count > 1 and not math.isnan(sxrow[si]):
                 # (ds/dx is NaN where the fill found the triangle magnified everywhere and
                 # wrote no derivatives: the level is 0)
-                dsdx = np.float64(sxrow[si]) * w0
-                dsdy = np.float64(syrow[si]) * w0
-                dtdx = np.float64(txrow[si]) * h0
-                dtdy = np.float64(tyrow[si]) * h0
-                rho2 = max(dsdx * dsdx + dtdx * dtdx, dsdy * dsdy + dtdy * dtdy)
-                if rho2 > 1.0 and math.isfinite(rho2):
-                    d = min(0.5 * math.log2(rho2), count - 1.0)
-                    lo = int(math.floor(d))
-                    f = d - lo
+                lo, f = _level(sxrow[si], syrow[si], txrow[si], tyrow[si], w0, h0, count)
             qi[nq] = i
             qm[nq] = m
             q2[nq] = f > 0.0

@@ -24,7 +24,10 @@ KEEP = 2                       # dropped buffers held for reuse
 MAX_BYTES = 64 << 20           # larger images are not held
 
 _free: list = []               # (nbytes, uint8 buffer) of dropped images, newest last
-_lock = threading.Lock()
+# re-entrant: a finalizer (_release) can run inside any allocation, also one made while the
+# lock is held by the same thread
+_make_lock = threading.RLock
+_lock = _make_lock()
 
 
 def image(shape, dtype=np.uint8) -> np.ndarray:
@@ -51,8 +54,9 @@ def image(shape, dtype=np.uint8) -> np.ndarray:
 
 
 def _release(nbytes: int, buf: np.ndarray) -> None:
+    item = (nbytes, buf)
     with _lock:
-        _free.append((nbytes, buf))
+        _free.append(item)
         del _free[:-KEEP]
 
 

@@ -82,3 +82,25 @@ def test_renders_in_a_loop_reuse_the_image_and_stay_correct():
     keep = other.copy()
     twin = surfcli.plot("sin(x)*cos(y)", size=(64, 48)).color     # other is alive: not its memory
     assert np.array_equal(other, keep) and np.array_equal(twin, first)
+
+
+def test_a_finalizer_inside_the_pool_lock_does_not_deadlock(monkeypatch):
+    """A garbage collection can run an image's finalizer while the same thread holds the pool's
+    lock (any allocation may collect): the lock must let it in.  Run in a thread of its own on
+    a fresh lock of the pool's kind, so that a deadlock fails this test and stops nothing else."""
+    import threading
+    monkeypatch.setattr(buffers, "_lock", buffers._make_lock())
+    done = threading.Event()
+
+    def run():
+        a = buffers.image((8, 8, 3))
+        cycle = [a]
+        cycle.append(cycle)             # freed only by the cyclic collector
+        del a, cycle
+        with buffers._lock:
+            gc.collect()                # runs the finalizer here, inside the lock
+        done.set()
+
+    threading.Thread(target=run, daemon=True).start()
+    assert done.wait(20), "an image's finalizer deadlocked on the pool's lock"
+    assert len(buffers._free) == 1

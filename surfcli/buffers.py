@@ -15,6 +15,7 @@ buffers of at most :data:`MAX_BYTES` each are held.
 
 from __future__ import annotations
 
+import os
 import threading
 import weakref
 
@@ -64,3 +65,15 @@ def clear() -> None:
     """Drop the held buffers (their memory goes back to the allocator)."""
     with _lock:
         _free.clear()
+
+
+def _after_fork() -> None:
+    """A forked child starts with a free lock (the parent's may have been held by another
+    thread at the fork) and holds no buffers."""
+    global _lock
+    _lock = _make_lock()
+    _free.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)

@@ -104,3 +104,38 @@ def test_a_finalizer_inside_the_pool_lock_does_not_deadlock(monkeypatch):
     threading.Thread(target=run, daemon=True).start()
     assert done.wait(20), "an image's finalizer deadlocked on the pool's lock"
     assert len(buffers._free) == 1
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_a_child_forked_while_the_lock_is_held_can_make_images():
+    import multiprocessing
+    import threading
+    held = threading.Event()
+    release = threading.Event()
+
+    def hold():
+        with buffers._lock:
+            held.set()
+            release.wait(30)
+
+    t = threading.Thread(target=hold, daemon=True)
+    t.start()
+    held.wait(10)
+    try:
+        ctx = multiprocessing.get_context("fork")
+        child = ctx.Process(target=_child_makes_an_image)
+        child.start()
+        child.join(30)
+        alive = child.is_alive()
+        if alive:
+            child.kill()
+    finally:
+        release.set()
+        t.join(10)
+    assert not alive and child.exitcode == 0
+
+
+def _child_makes_an_image():
+    a = buffers.image((4, 4, 3))
+    a[:] = 1
+    assert a.sum() == 48

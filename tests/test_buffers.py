@@ -28,7 +28,7 @@ def test_a_dropped_image_is_reused_for_the_next_of_its_size():
 def test_memory_a_view_still_sees_is_never_reused():
     a = buffers.image((40, 50, 3))
     a[:] = 7
-    views = [a[..., 0], a[1:3], a.reshape(-1), a[::-1, ::2].T, np.asarray(a)]
+    views = [a[..., 0], a[1:3], a.reshape(-1), a[::-1, ::2].T]      # (not np.asarray(a): that is a)
     del a
     gc.collect()
     b = buffers.image((40, 50, 3))

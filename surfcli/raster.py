@@ -79,7 +79,7 @@ def _as_varyings(v, n, name):
 
 def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, program, varyings=None,
                        varyings_back=None, cull: str = "none", op: int | None = None, derivatives: int = 0,
-                       workers: Workers | None = None, centre_depth: bool = True):
+                       workers: Workers | None = None):
     """Rasterize at aa x aa samples per pixel and shade and resolve tile by tile, straight into an image.
 
     The single-pass path of :func:`surfcli.render.render`: every tile's
@@ -92,11 +92,9 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     triangle in face order winning: the painter's algorithm when the faces
     come back to front).
 
-    Returns (color (height, width, 3) uint8, depth (height, width) float32
-    NDC depth of the sample at each pixel centre -- +inf where empty, and only
-    for odd aa and centre_depth (else None) -- , stats).  (Writing the depth
-    costs 5-8% of a textured 1080p frame: render() asks for it only when it
-    is needed, see :attr:`surfcli.render.Frame.depth`.)
+    Returns (color (height, width, 3) uint8, stats).  No depth map is written:
+    it cost 5-8% of a textured 1080p frame, and :attr:`surfcli.render.Frame.depth`
+    computes one by a depth-only pass when it is asked for.
     """
     from . import buffers
     from .kernels import registry
@@ -117,14 +115,12 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     # every tile is queued for the threads, and those without triangles are cleared
     # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
     color = buffers.image((int(height), int(width), 3))      # a dropped image's pages, when one is held
-    keep = centre_depth and aa % 2 == 1
-    depth = np.empty((int(height), int(width)) if keep else (0, 0), dtype=np.float32)
-    draw = {"program": program.args(), "aa": aa, "out": color, "depth_out": depth}
+    draw = {"program": program.args(), "aa": aa, "out": color}
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
     stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW if op is None else op,
                  False, None, workers or Workers(None), tile_w, tile_h, draw, int(derivatives))
-    return color, (depth if keep else None), stats
+    return color, stats
 
 
 def _queue(work: np.ndarray, threads: int) -> np.ndarray:
@@ -256,7 +252,7 @@ def _guard_band(W: int, H: int) -> tuple[float, float]:
 def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers,
          tile_w=None, tile_h=None, draw=None, nd=0):
     """Project, set up, clip, bin and fill: into target's whole-frame buffers, or (with draw:
-    the program, aa, out and depth_out of :func:`rasterize_resolved`) one tile at a time,
+    the program, aa and out of :func:`rasterize_resolved`) one tile at a time,
     each shaded and resolved as soon as it is drawn."""
     n = len(pos)
     m = len(faces)
@@ -369,7 +365,7 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
         vbuf = np.empty((planes, tile_h, tile_w), dtype=np.float32)
         return kr._draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b,
                               nd, depth, prim, vbuf, op, scratch, mrow, wrow, *draw["program"], draw["aa"],
-                              draw["out"], draw["depth_out"])
+                              draw["out"])
 
     frags = workers.map(fill, [()] * min(T, len(tiles)))
     return {"triangles": m, "culled": culled, "clipped": nclip, "exact_clipped": len(exact), "drawn": drawn,

@@ -398,10 +398,10 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
                 mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
                 points, segments, workers)
         else:
-            color, _, rstats = raster.rasterize_resolved(
+            color, rstats = raster.rasterize_resolved(
                 mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
                 None if look.var_b is look.var_f else look.var_b, cull=settings.cull, op=op,
-                derivatives=look.derivatives, workers=workers, centre_depth=False)
+                derivatives=look.derivatives, workers=workers)
 
             def depth_ndc():
                 one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,

@@ -690,7 +690,7 @@ def _lod_sizes(prog, levels, mat_lv):
 def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
                 depth, prim, vbuf, op, scratch, mrow, wrow,
                 prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                aa, out, depth_out):
+                aa, out):
     """Fill and shade the tiles of the queue tiles (taken with cursor as in :func:`_fill_tiles`), one
     tile's buffers at a time.
 
@@ -698,13 +698,12 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     (tile_h, tile_w), cleared before each tile and, once its triangles are
     drawn, shaded and resolved at once into out (H/aa, W/aa, 3) u1 by
     :func:`surfcli.kernels.shade._shade_resolve` with the program (prog ...
-    face_mat, as there); the depth of the sample at each pixel centre goes to
-    depth_out (H/aa, W/aa) f4 when aa is odd and depth_out is not (0, 0) (no
-    depth wanted).  The sample buffers then stay in
-    cache and a frame needs no full-size ones; tile_w and tile_h must be
-    multiples of aa.  A listed tile without triangles is only cleared: out
-    to the background uni[U_BG:U_BG+3] (rounded by :func:`_to_byte`),
-    depth_out to +inf.  Returns the number of fragments generated.
+    face_mat, as there).  The sample buffers then stay in cache and a frame
+    needs no full-size ones (nor a depth map: :attr:`surfcli.render.Frame.depth`
+    is a pass of its own); tile_w and tile_h must be multiples of aa.  A
+    listed tile without triangles is only cleared: out to the background
+    uni[U_BG:U_BG+3] (rounded by :func:`_to_byte`).  Returns the number of
+    fragments generated.
     """
     frags = 0
     no_count = np.zeros((1, 1), dtype=np.int32)
@@ -714,7 +713,6 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     bg1 = _to_byte(uni[U_BG + 1])
     bg2 = _to_byte(uni[U_BG + 2])
     mat_lod = _lod_sizes(prog, levels, mat_lv)
-    centre_depth = aa % 2 == 1 and depth_out.shape[0] > 0
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -733,10 +731,6 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
                     orow[io, 0] = bg0
                     orow[io, 1] = bg1
                     orow[io, 2] = bg2
-                if centre_depth:
-                    zrow = depth_out[jo, col0 // aa:col1 // aa]
-                    for io in range(zrow.shape[0]):
-                        zrow[io] = np.inf
             continue
         # the varying planes need no clearing: the shade stage reads them
         # only where prim says a triangle was drawn
@@ -753,15 +747,4 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         nx = (col1 - col0) // aa
         _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
                        mat_lv, face_mat, aa, out, row0 // aa, col0 // aa, ny, nx, 0, 0)
-        if centre_depth:
-            c = aa // 2
-            for jo in range(ny):
-                zrow = depth_out[row0 // aa + jo, col0 // aa:col0 // aa + nx]
-                drow = depth[jo * aa + c]
-                if aa == 1:
-                    for io in range(nx):
-                        zrow[io] = drow[io]
-                else:
-                    for io in range(nx):
-                        zrow[io] = drow[io * aa + c]
     return frags

@@ -93,7 +93,7 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
         ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("op", I8),
         ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
-        ("aa", I8), ("out", U8C), ("depth_out", F32M))),
+        ("aa", I8), ("out", U8C))),
     "_shade_resolve": ("shade", "void", (
         ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M), *PROGRAM,
         ("aa", I8), ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),

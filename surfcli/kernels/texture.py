@@ -65,6 +65,23 @@ def _level(dsdx, dsdy, dtdx, dtdy, w0, h0, count):
 
 
 @kernel(inline=True)
+def _queue_lookups(ne, s, t, lo, f, first, count, levels, inv, es, et, ewt, eb, ew, eh):
+    """Queue at entry ne the bilinear lookups of a sample at (s, t) whose levels are lo and, when
+    f > 0, min(lo + 1, count - 1) of a material's count levels from level row first, weighted
+    (1 - f) / 255 and f / 255.  Returns the next free entry."""
+    for k in range(2 if f > 0.0 else 1):
+        lv = first + (lo if k == 0 else min(lo + 1, count - 1))
+        es[ne] = s
+        et[ne] = t
+        ewt[ne] = ((1.0 - f) if k == 0 else f) * inv
+        eb[ne] = levels[lv, 0]
+        ew[ne] = levels[lv, 1]
+        eh[ne] = levels[lv, 2]
+        ne += 1
+    return ne
+
+
+@kernel(inline=True)
 def _bilinear_batch(n, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap, one, w1, h1, b1, wt1):
     """For entries e < n, each one bilinear lookup (GL_LINEAR) at (es[e], et[e]) (f8) of the level
     of ew[e] x eh[e] texels starting at texel eb[e] (i8), times the weight ewt[e] -- or, when one,
@@ -236,25 +253,9 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
                     t0[n0] = t
                     n0 += 1
                     continue
-                lv = first + lo
                 xi[ne] = i
                 x2[ne] = f > 0.0
-                es[ne] = s
-                et[ne] = t
-                ewt[ne] = (1.0 - f) * inv
-                eb[ne] = levels[lv, 0]
-                ew[ne] = levels[lv, 1]
-                eh[ne] = levels[lv, 2]
-                ne += 1
-                if f > 0.0:
-                    lv = first + min(lo + 1, count - 1)
-                    es[ne] = s
-                    et[ne] = t
-                    ewt[ne] = f * inv
-                    eb[ne] = levels[lv, 0]
-                    ew[ne] = levels[lv, 1]
-                    eh[ne] = levels[lv, 2]
-                    ne += 1
+                ne = _queue_lookups(ne, s, t, lo, f, first, count, levels, inv, es, et, ewt, eb, ew, eh)
             if n0 > 0:
                 _bilinear_batch(n0, s0, t0, ew, eh, eb, ewt, ek, taps, out, tex, wrap, True, w0, h0, b0, inv)
                 for q in range(n0):
@@ -329,28 +330,7 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
             qm[nq] = m
             q2[nq] = f > 0.0
             nq += 1
-            es[ne] = s
-            et[ne] = t
-            ewt[ne] = (1.0 - f) * inv
-            if lo == 0:
-                eb[ne] = b0
-                ew[ne] = w0
-                eh[ne] = h0
-            else:
-                lv = first + lo
-                eb[ne] = levels[lv, 0]
-                ew[ne] = levels[lv, 1]
-                eh[ne] = levels[lv, 2]
-            ne += 1
-            if f > 0.0:
-                lv = first + min(lo + 1, count - 1)
-                es[ne] = s
-                et[ne] = t
-                ewt[ne] = f * inv
-                eb[ne] = levels[lv, 0]
-                ew[ne] = levels[lv, 1]
-                eh[ne] = levels[lv, 2]
-                ne += 1
+            ne = _queue_lookups(ne, s, t, lo, f, first, count, levels, inv, es, et, ewt, eb, ew, eh)
         if nq == 0:
             continue
         _bilinear_batch(ne, es, et, ew, eh, eb, ewt, ek, taps, out, tex, wrap, False, 0, 0, 0, 0.0)

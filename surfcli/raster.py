@@ -123,6 +123,98 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     return color, stats
 
 
+def rasterize_blended(points, faces, n_opaque: int, width: int, height: int, aa: int, matrix, program,
+                      varyings=None, varyings_back=None, cull: str = "none", derivatives: int = 0,
+                      workers: Workers | None = None, frame=None, alpha: bool = False, limit: int = 1 << 62):
+    """Rasterize with exact transparency (:mod:`surfcli.kernels.blend`), tile by tile, straight into an image.
+
+    faces[:n_opaque] are opaque and drawn by the z-buffer; the rest are transparent and
+    composited per sample, nearest first (or in face order when the program says
+    BLEND_ORDER).  frame: (target, lbuf) whole-frame buffers that already hold the opaque
+    triangles and the lines (then n_opaque must be 0).  alpha: an RGBA image, the
+    coverage in alpha.  limit: the most fragments one tile may list (a tile needing more
+    raises :class:`FragmentLimit`).
+
+    Returns (color (height, width, 3 or 4) uint8, stats), the stats with ``max_tile_fragments``
+    (the largest tile's list) and ``listed_fragments``.
+    """
+    from .kernels import registry
+    kr = registry.get()
+    pos = np.ascontiguousarray(points, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
+    n = len(pos)
+    aa = int(aa)
+    W, H = int(width) * aa, int(height) * aa
+    if not (1 <= W <= MAX_SIDE and 1 <= H <= MAX_SIDE):
+        raise ValueError(f"sample grid {W}x{H} is outside 1..{MAX_SIDE} a side")
+    if len(faces) and (faces.min() < 0 or faces.max() >= n):
+        raise ValueError("face indices out of range")
+    var_f = _as_varyings(varyings, n, "varyings")
+    var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
+    color = np.empty((int(height), int(width), 4 if alpha else 3), dtype=np.uint8)
+    draw = {"program": program.args(), "aa": aa, "out": color, "blend": True, "n_opaque": int(n_opaque),
+            "frame": frame, "limit": int(limit), "stats": []}
+    if frame is not None:
+        draw["cnt"] = np.zeros((H, W), dtype=np.int32)        # the frame's fragment counts, shared by the threads
+    tile_w = aa * -(-TILE_W // aa)
+    tile_h = aa * -(-TILE_H // aa)
+    stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW_DEFAULT, False, None,
+                 workers or Workers(None), tile_w, tile_h, draw, int(derivatives))
+    stats.update(draw["summary"])
+    return color, stats
+
+
+OP_DRAW_DEFAULT = 1            # OP_DRAW (the blend kernel chooses its operations itself)
+
+
+class FragmentLimit(ValueError):
+    """One screen tile's fragment lists would need more memory than the budget allows."""
+
+    def __init__(self, fragments: int, limit: int):
+        super().__init__(f"one screen tile needs {fragments} transparent fragments, over the {limit} "
+                         "the memory budget allows")
+        self.fragments = fragments
+        self.limit = limit
+
+
+def _blend(kr, draw, tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+           planes, scratch):
+    """One thread's share of a blended render (see :func:`rasterize_blended`)."""
+    from .kernels.blend import STATS
+    stats = np.zeros(STATS, dtype=np.int64)
+    draw["stats"].append(stats)
+    if draw["frame"] is not None:
+        target, lbuf = draw["frame"]
+        depth, prim, vbuf = target.depth, target.prim, target.planes
+        mrow = np.empty(W, dtype=np.float32)
+        wrow = np.empty(W, dtype=np.float64)
+        cnt = draw["cnt"]
+        frame = True
+    else:
+        mrow = np.empty(tile_w, dtype=np.float32)
+        wrow = np.empty(tile_w, dtype=np.float64)
+        depth = np.empty((tile_h, tile_w), dtype=np.float32)
+        prim = np.empty((tile_h, tile_w), dtype=np.int32)
+        vbuf = np.empty((planes, tile_h, tile_w), dtype=np.float32)
+        lbuf = np.zeros((1, 1), dtype=np.float32)
+        cnt = np.zeros((tile_h, tile_w), dtype=np.int32)
+        frame = False
+    return kr._blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, draw["n_opaque"], bins, tri, sv,
+                           var_f, var_b, nd, depth, prim, vbuf, lbuf, cnt, frame, scratch, mrow, wrow,
+                           *draw["program"], draw["aa"], draw["out"], draw["limit"], stats)
+
+
+def _blend_stats(draw) -> None:
+    """draw["summary"] from the threads' stats; FragmentLimit when a tile needed more than the limit."""
+    rows = draw["stats"]
+    over = max((int(s[2]) for s in rows), default=0)
+    if over:
+        raise FragmentLimit(over, draw["limit"])
+    draw["summary"] = {"max_tile_fragments": max((int(s[0]) for s in rows), default=0),
+                       "listed_fragments": sum(int(s[1]) for s in rows)}
+
+
 def _queue(work: np.ndarray, threads: int) -> np.ndarray:
     """The tiles with work (> 0) in the order the threads take them: heaviest first (so that
     the last tiles taken are small and the threads finish together), or in tile order for one
@@ -358,6 +450,9 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
             return kr._fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f,
                                   var_b, nd, target.depth, target.prim, target.planes, cnt, op, bool(count),
                                   scratch, mrow, wrow)
+        if "blend" in draw:
+            return _blend(kr, draw, tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f,
+                          var_b, nd, planes, scratch)
         mrow = np.empty(tile_w, dtype=np.float32)
         wrow = np.empty(tile_w, dtype=np.float64)
         depth = np.empty((tile_h, tile_w), dtype=np.float32)
@@ -368,6 +463,8 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
                               draw["out"])
 
     frags = workers.map(fill, [()] * min(T, len(tiles)))
+    if draw is not None and "blend" in draw:
+        _blend_stats(draw)
     return {"triangles": m, "culled": culled, "clipped": nclip, "exact_clipped": len(exact), "drawn": drawn,
             "fragments": int(sum(frags))}
 

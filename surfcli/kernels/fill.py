@@ -27,7 +27,8 @@ import numpy as np
 
 from . import kernel
 from .atomic import _fetch_add
-from .program import BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_DEPTH, OP_TEST, P_BASE, P_FILTER, U_BG
+from .program import (BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_COUNT, OP_DEPTH, OP_LIST, OP_TEST, P_BASE,
+                      P_FILTER, U_BG)
 from .raster import HALF, SUBPIXEL
 from .shade import _shade_resolve, _to_byte
 
@@ -349,7 +350,7 @@ def _lod_needed(iw0, iw1, iw2, s0, s1, s2, t0, t1, t2, s_di, s_dj, t_di, t_dj, w
 
 @kernel
 def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod,
-               depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
+               depth, prim, vbuf, cnt, lz, lp, lv, op, do_count, scratch, mrow, wrow):
     """Fill triangles bins[lo:hi] into sample rows [row0, row1) and columns [col0, col1).
 
     The buffers hold sample (row, col) at (row - oy, col - ox): depth (h, w) f4,
@@ -369,6 +370,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
     test = op != OP_ALWAYS
     wdepth = op != OP_TEST
     wcolor = op != OP_DEPTH
+    listing = op == OP_COUNT or op == OP_LIST
     frags = 0
     a_base = scratch[0]
     a_di = scratch[1]
@@ -442,7 +444,8 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
         iw0 = sv[v0, 3]
         iw1 = sv[v1, 3]
         iw2 = sv[v2, 3]
-        if tmax - tmin < 6:
+        if tmax - tmin < 6 or listing:
+            # (A-buffer passes take this path for every triangle: each fragment goes to a list.)
             # Most triangles of a fine mesh are this narrow and cover a
             # sample or two, or none: test each sample of the box and,
             # only for the covered ones, interpolate from the exact
@@ -485,25 +488,38 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     zf = np.float32(l0 * z0 + l1 * z1 + l2 * z2)
                     if test and not (zf < depth[jl, i]):
                         continue
-                    if wdepth:
-                        depth[jl, i] = zf
-                    if not wcolor:
-                        continue
-                    prim[jl, i] = pid
+                    tj = jl
+                    tc = i
+                    if listing:
+                        # an A-buffer pass: count the fragment, or append it to its sample's list
+                        tc = cnt[jl, i]
+                        cnt[jl, i] = tc + 1
+                        if op == OP_COUNT:
+                            continue
+                        tj = 0
+                        lz[tc] = zf
+                        lp[0, tc] = pid
+                    else:
+                        if wdepth:
+                            depth[jl, i] = zf
+                        if not wcolor:
+                            continue
+                        prim[jl, i] = pid
                     if K > 0:
+                        out = lv if listing else vbuf
                         q0 = l0 * iw0
                         q1 = l1 * iw1
                         q2 = l2 * iw2
                         rs = 1.0 / (q0 + q1 + q2)
                         for k in range(K):
-                            vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
+                            out[k, tj, tc] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
                                                          + q2 * var[v2, k]) * rs)
                         for k in range(0 if mark else nd):
-                            a = np.float64(vbuf[k, jl, i])
-                            vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * rs)
-                            vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * rs)
+                            a = np.float64(out[k, tj, tc])
+                            out[K + 2 * k, tj, tc] = np.float32((a_di[k] - a * w_di) * rs)
+                            out[K + 2 * k + 1, tj, tc] = np.float32((a_dj[k] - a * w_dj) * rs)
                         if mark:
-                            vbuf[K, jl, i] = np.nan
+                            out[K, tj, tc] = np.nan
                 r0_ += B0 * SUBPIXEL
                 r1_ += B1 * SUBPIXEL
                 r2_ += B2 * SUBPIXEL
@@ -659,6 +675,9 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     frags = 0
     one_mat = np.zeros(1, dtype=np.int32)
     all_lod = np.full((1, 2), np.inf)          # every triangle's derivatives written
+    no_z = np.zeros(1, dtype=np.float32)       # (no fragment lists)
+    no_p = np.zeros((1, 1), dtype=np.int32)
+    no_v = np.zeros((1, 1, 1), dtype=np.float32)
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -668,7 +687,7 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         col0 = (tile % n_tx) * tile_w
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, min(H, row0 + tile_h), col0,
                             min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, one_mat, all_lod,
-                            depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow)
+                            depth, prim, vbuf, cnt, no_z, no_p, no_v, op, do_count, scratch, mrow, wrow)
     return frags
 
 
@@ -708,6 +727,8 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     frags = 0
     no_count = np.zeros((1, 1), dtype=np.int32)
     no_lines = np.zeros((1, 1), dtype=np.float32)
+    no_lz = np.zeros(1, dtype=np.float32)
+    no_lv = np.zeros((1, 1, 1), dtype=np.float32)
     # (scalars, not an array: stores to out could alias an array's bytes, so each would be re-read)
     bg0 = _to_byte(uni[U_BG])
     bg1 = _to_byte(uni[U_BG + 1])
@@ -741,8 +762,8 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
                 drow[il] = np.inf
                 prow[il] = -1
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
-                            bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod, depth, prim, vbuf, no_count, op,
-                            False, scratch, mrow, wrow)
+                            bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod, depth, prim, vbuf, no_count,
+                            no_lz, no_count, no_lv, op, False, scratch, mrow, wrow)
         ny = (row1 - row0) // aa
         nx = (col1 - col0) // aa
         _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,

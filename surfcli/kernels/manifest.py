@@ -94,6 +94,12 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("op", I8),
         ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
         ("aa", I8), ("out", U8C))),
+    "_blend_tiles": ("blend", "int64", (
+        ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
+        ("tile_start", I64V), ("n_opaque", I8), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M),
+        ("var_b", F32M), ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M),
+        ("cnt", I32M), ("frame", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
+        ("aa", I8), ("out", U8C), ("limit", I8), ("stats", I64V))),
     "_shade_resolve": ("shade", "void", (
         ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M), *PROGRAM,
         ("aa", I8), ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),

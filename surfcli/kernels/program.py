@@ -16,6 +16,8 @@ OP_DEPTH = 0        # depth test, write depth only (a depth pass)
 OP_DRAW = 1         # depth test, write depth, primitive id and varyings (the z-buffer)
 OP_ALWAYS = 2       # no test, write everything (drawing order decides: the painter)
 OP_TEST = 3         # depth test, write primitive id and varyings, keep the depth (for blending)
+OP_COUNT = 4        # depth test, write nothing, count the passing fragments per sample (an A-buffer's sizes)
+OP_LIST = 5         # depth test, append each passing fragment (depth, id, varyings) to its sample's list
 
 # ---- prog fields
 P_SHADE = 0         # how light is applied: SHADE_*
@@ -32,7 +34,10 @@ P_WRAP = 10         # WRAP_*
 P_ORTHO = 11        # 1: the eye vector is (0, 0, 1)
 P_LINES = 12        # 1: the line buffer holds line samples (drawn on top)
 P_FACE = 13         # 1: face tables are indexed by face (else one row per side)
-PROG_SIZE = 14
+P_ALPHA = 14        # varying plane of a per-vertex opacity (PLY RGBA colours), -1 for none
+P_BLEND = 15        # how fragment lists are composited: BLEND_DEPTH (exact) or BLEND_ORDER (drawing order)
+P_TEXALPHA = 16     # 1: the texels' alpha multiplies the opacity (textured programs)
+PROG_SIZE = 17
 
 SHADE_NONE = 0      # c0 as it is
 SHADE_VERTEX = 1    # Gouraud: colours (or D and S) interpolated from the vertices
@@ -54,6 +59,9 @@ WRAP_REPEAT = 0
 WRAP_CLAMP = 1
 WRAPS = {"repeat": WRAP_REPEAT, "clamp": WRAP_CLAMP}
 
+BLEND_DEPTH = 0     # nearest first by (depth, primitive id): the exact, order-independent result
+BLEND_ORDER = 1     # in the lists' order (drawing order), each over the last: the painter's blending
+
 # ---- uni fields
 U_KS = 0            # specular reflectance KS (0: none)
 U_SHININESS = 1     # Blinn-Phong exponent P
@@ -63,4 +71,7 @@ U_FRONT = 7         # the outer side's constant colour (3)
 U_BACK = 10         # the inner side's (3)
 U_BG = 13           # the background (3)
 U_LINE = 16         # the line colour (3)
-UNI_SIZE = 19
+U_ALPHA_FRONT = 19  # the outer side's opacity (1: opaque)
+U_ALPHA_BACK = 20   # the inner side's
+U_BG_ALPHA = 21     # the background's opacity: 1, or 0 for --background none
+UNI_SIZE = 22

@@ -246,7 +246,7 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
     none: the line colour blended toward the background by it).  The
     program: prog (PROG_SIZE,) i8, uni (UNI_SIZE,) f8, lights (L, 12) f8 (eye
     space), face_f / face_b (F, 3 or 6) f4 per-face tables of each side,
-    cmap (256, 3) f4, texels (N, 4) u1, levels (V, 3) i8, mat (k, 4) f4
+    cmap (256, 3) f4, texels (N, 4) u1, levels (V, 3) i8, mat (k, 6) f4
     material colours, mat_lv (k, 2) i8 each material's (first level, count),
     face_mat (m,) i4 each face's material.
 

@@ -350,3 +350,39 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
             cr[i] = np.float32(mat[m, 0] * r)
             cg[i] = np.float32(mat[m, 1] * g)
             cb[i] = np.float32(mat[m, 2] * b)
+
+
+@kernel
+def _texel_alpha(s, t, dsdx, dsdy, dtdx, dtdy, filt, wrap, texels, levels, first, count):
+    """The texture's alpha (0..1) at (s, t), filtered as the colour is (GL_NEAREST, GL_LINEAR or
+    GL_LINEAR_MIPMAP_LINEAR from the derivatives per sample step; NaN in dsdx: magnified): the
+    alpha of a blended or cut-out glTF material's texture, per fragment (the colour's
+    arithmetic, for one channel)."""
+    if not (math.isfinite(s) and math.isfinite(t)):
+        return 0.0
+    b0 = levels[first, 0]
+    w0 = levels[first, 1]
+    h0 = levels[first, 2]
+    if filt == FILTER_NEAREST:
+        k = b0 + _wrap(h0 - 1 - np.int64(math.floor(t * h0)), h0, wrap) * w0 + _wrap(np.int64(math.floor(s * w0)),
+                                                                                     w0, wrap)
+        return texels[k, 3] / 255.0
+    lo = 0
+    f = 0.0
+    if filt == FILTER_TRILINEAR and count > 1 and not math.isnan(dsdx):
+        lo, f = _level(dsdx, dsdy, dtdx, dtdy, w0, h0, count)
+    total = 0.0
+    for k in range(2 if f > 0.0 else 1):
+        lv = first + (lo if k == 0 else min(lo + 1, count - 1))
+        base = levels[lv, 0]
+        w = levels[lv, 1]
+        h = levels[lv, 2]
+        k00, k10, k01, k11 = _taps(base, w, h, s, t, wrap)
+        u = s * w - 0.5
+        v = t * h - 0.5
+        a = u - math.floor(u)
+        bb = v - math.floor(v)
+        wt = (1.0 - f) if k == 0 else f
+        total += wt * ((1.0 - a) * (1.0 - bb) * texels[k00, 3] + a * (1.0 - bb) * texels[k10, 3]
+                       + (1.0 - a) * bb * texels[k01, 3] + a * bb * texels[k11, 3])
+    return total / 255.0

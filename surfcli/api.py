@@ -11,8 +11,9 @@ a keyword (``size``, ``shade``, ``aa``, ``azimuth``, ``elevation``, ``fov``,
 ``background``, ``cull``, ``hidden``, ``style``, ``lines``, ``line_color``,
 ``line_width``, ``hide_lines``, ``fill``, ``depth_cue``, ``threads``, ``max_memory``,
 ``specular``, ``shininess``, ``colormap``, ``clim``, ``nan_color``, ``texture``,
-``texture_filter``, ``texture_wrap``).  Colours may be given as text
-(``"steelblue"``, ``"#4682b4"``) or RGB triples in [0, 1]; lights as
+``texture_filter``, ``texture_wrap``, ``opacity``, ``back_opacity``).  Colours may be given as text
+(``"steelblue"``, ``"#4682b4"``) or RGB triples in [0, 1] (an alpha, ``#4682b480`` or a fourth
+number, is the surface's opacity; ``background="none"`` is a transparent background); lights as
 :class:`~surfcli.shading.Light` objects or ``--light`` text; a texture as an
 image path, a :class:`~surfcli.texture.Texture` or ``"none"``.  The sources
 also take ``color_by``: the value the colour map shows, an expression of the
@@ -147,13 +148,27 @@ def _flag(name, value):
 
 
 def _color(name, value):
+    """A colour whose alpha is drawn: --color's and --back-color's are the sides' opacity (unless
+    --opacity / --back-opacity say otherwise), the background's its opacity."""
     from .colors import coerce_rgba
-    rgba = coerce_rgba(value, name)
+    return coerce_rgba(value, name)
+
+
+def _opaque_color(name, value):
+    """A colour drawn opaque (lines, the hiding fill, undefined values): its alpha is ignored, with a warning."""
+    rgba = _color(name, value)
     if rgba[3] < 1.0:
         from .notices import warn
-        warn(f"{name} (--{name.replace('_', '-')}): the colour's alpha ({rgba[3]:.3g}) is kept but not drawn "
-             "yet; surfaces, lines and the background are opaque")
+        warn(f"{name} (--{name.replace('_', '-')}): the colour's alpha ({rgba[3]:.3g}) is ignored; "
+             "lines, the hiding fill and the colour of undefined values are drawn opaque")
     return rgba
+
+
+def _background(name, value):
+    """A background colour, or "none" (also "transparent"): a transparent background, written as RGBA."""
+    if isinstance(value, str) and value.strip().lower() in ("none", "transparent"):
+        return (0.0, 0.0, 0.0, 0.0)
+    return _color(name, value)
 
 
 def _lights(name, value):
@@ -255,14 +270,16 @@ def _coercers() -> MappingProxyType:
         "shade": _choice(*SHADES), "aa": _whole_number(1),
         "azimuth": _number(), "elevation": _number(), "fov": _number(0, 180), "ortho": _flag,
         "zoom": _number(0), "camera": _camera, "lights": _lights, "ambient": _number(),
-        "color": _color, "back_color": _color, "background": _color, "cull": _choice("none", "back", "front"),
+        "color": _color, "back_color": _color, "background": _background,
+        "cull": _choice("none", "back", "front"),
         "hidden": _choice(*HIDDEN), "style": _choice(*STYLES),
-        "lines": _pair(0, "(M, N) or 'MxN' such as '10x10'"), "line_color": _color,
-        "line_width": _number(0), "hide_lines": _flag, "fill": _color, "depth_cue": _number(),
+        "lines": _pair(0, "(M, N) or 'MxN' such as '10x10'"), "line_color": _opaque_color,
+        "line_width": _number(0), "hide_lines": _flag, "fill": _opaque_color, "depth_cue": _number(),
         "threads": _whole_number(1, MAX_THREADS), "max_memory": _bytes,
         "specular": _unit_interval, "shininess": _shininess, "colormap": _colormap, "clim": _clim,
-        "nan_color": _color, "texture": _texture, "texture_filter": _choice("nearest", "bilinear", "trilinear"),
+        "nan_color": _opaque_color, "texture": _texture, "texture_filter": _choice("nearest", "bilinear", "trilinear"),
         "texture_wrap": _choice("repeat", "clamp"),
+        "opacity": _unit_interval, "back_opacity": _unit_interval,
     })
 
 

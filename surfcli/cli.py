@@ -89,11 +89,11 @@ class LinesType(click.ParamType):
 
 
 class FloatType(click.ParamType):
-    """A finite float, optionally inside (low, high) (open bounds)."""
+    """A finite float, optionally inside (low, high) (open bounds; closed: [low, high])."""
     name = "FLOAT"
 
-    def __init__(self, low=None, high=None):
-        self.low, self.high = low, high
+    def __init__(self, low=None, high=None, closed: bool = False):
+        self.low, self.high, self.closed = low, high, closed
 
     def convert(self, value, param, ctx):
         if isinstance(value, float) and math.isfinite(value):
@@ -105,6 +105,10 @@ class FloatType(click.ParamType):
                 self.fail(f"{value!r} is not a number", param, ctx)
         if not math.isfinite(x):
             self.fail(f"{value!r} is not a finite number", param, ctx)
+        if self.closed:
+            if not self.low <= x <= self.high:
+                self.fail(f"{value!r} must be between {self.low:g} and {self.high:g}", param, ctx)
+            return x
         if self.low is not None and not x > self.low:
             bound = f"between {self.low:g} and {self.high:g}" if self.high is not None else f"above {self.low:g}"
             self.fail(f"{value!r} must be {bound}", param, ctx)
@@ -152,9 +156,14 @@ class ExprType(click.ParamType):
 class ColorType(click.ParamType):
     name = "COLOR"
 
+    def __init__(self, allow_none: bool = False):
+        self.allow_none = allow_none            # "none" (or "transparent"): a transparent colour
+
     def convert(self, value, param, ctx):
         if isinstance(value, tuple):
             return value
+        if self.allow_none and isinstance(value, str) and value.strip().lower() in ("none", "transparent"):
+            return (0.0, 0.0, 0.0, 0.0)
         from .colors import coerce_rgba
         try:
             return coerce_rgba(value)
@@ -356,8 +365,15 @@ def _render_options(fn, kind, default_output):
                           f"[default: {text['color_default']}]"),
         click.option("--back-color", type=ColorType(), default=None,
                      help=f"{text['back_color']}  [default: the same as --color]"),
-        click.option("--background", type=ColorType(), default="white", show_default=True,
-                     help="Background colour."),
+        click.option("--background", type=ColorType(allow_none=True), default="white", show_default=True,
+                     help="Background colour, or none: a transparent background, written as RGBA (png, tif, "
+                          "webp) whose alpha is each pixel's coverage."),
+        click.option("--opacity", type=FloatType(0, 1, closed=True), default=None, metavar="A",
+                     help="Opacity of the surface, 0..1, both sides: exact transparency, every layer blended in "
+                          "depth order per sample (e.g. --opacity 0.5).  [default: the alpha of --color "
+                          "(#rrggbbaa), else the file's (PLY alpha, MTL d, glTF BLEND/MASK), else 1]"),
+        click.option("--back-opacity", type=FloatType(0, 1, closed=True), default=None, metavar="A",
+                     help="Opacity of the inner side.  [default: the same as --opacity]"),
         click.option("--cull", type=click.Choice(["none", "back", "front"]), default="none",
                      show_default=True, help="Drop back- or front-facing triangles."),
         click.option("--hidden", type=click.Choice(["zbuffer", "painter", "none"]), default="zbuffer",
@@ -479,6 +495,12 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
             if _same_file(p, src) or p.resolve() == src.resolve():
                 raise click.BadParameter(f"{path}: would overwrite the input file {src}", param_hint=option)
         paths[key] = p
+    if opts["background"][3] < 1.0 and "image" in paths:
+        from .output import ALPHA_FORMATS
+        ext = paths["image"].suffix.lower()
+        if ext not in ALPHA_FORMATS:
+            raise click.BadParameter(f"{paths['image']}: {ext} images have no alpha channel for a transparent "
+                                     f"--background; write {', '.join(ALPHA_FORMATS)}", param_hint="--output")
     seen: dict[Path, str] = {}
     for key, p in paths.items():
         twin = next((k for q, k in seen.items() if q == p.resolve() or _same_file(p, q)), None)
@@ -496,7 +518,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
                     max_memory=opts["max_memory"], specular=opts["specular"], shininess=opts["shininess"],
                     colormap=opts["colormap"], clim=opts["clim"], nan_color=opts["nan_color"],
                     texture=opts["texture"], texture_filter=opts["texture_filter"],
-                    texture_wrap=opts["texture_wrap"])
+                    texture_wrap=opts["texture_wrap"], opacity=opts["opacity"], back_opacity=opts["back_opacity"])
     if opts["color_by"] is not None and opts["colormap"] is None:
         settings["colormap"] = "viridis"
     if opts["clim"] is not None and settings["colormap"] is None:

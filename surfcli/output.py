@@ -41,7 +41,7 @@ MARK_UP = "surfcli up=z"
 MARK_LIT = "surfcli colors=lit"
 
 _JPEG_QUALITY = 95
-_ALPHA_FORMATS = (".png", ".tif", ".tiff", ".webp")
+ALPHA_FORMATS = (".png", ".tif", ".tiff", ".webp")        # the image formats that store alpha
 _CHUNK_ROWS = 1 << 17      # rows formatted at a time for the text mesh formats
 
 
@@ -226,8 +226,8 @@ def write_image(path, rgb: np.ndarray, stage: Staged | None = None) -> None:
         raise OutputError(f"{p}: image must be uint8, got {arr.dtype}")
     if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] < 1 or arr.shape[1] < 1:
         raise OutputError(f"{p}: image must have shape (H, W, 3) or (H, W, 4), got {arr.shape}")
-    if arr.shape[2] == 4 and ext not in _ALPHA_FORMATS:
-        raise OutputError(f"{p}: {ext} cannot store an alpha channel (use {', '.join(_ALPHA_FORMATS)})")
+    if arr.shape[2] == 4 and ext not in ALPHA_FORMATS:
+        raise OutputError(f"{p}: {ext} cannot store an alpha channel (use {', '.join(ALPHA_FORMATS)})")
     arr = np.ascontiguousarray(arr)
     options: dict = {}
     if ext in (".jpg", ".jpeg"):

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kernels.program import (BASE_LIT, OP_DRAW, P_BASE, P_SHADE, PROG_SIZE, SHADE_NONE, U_BACK, U_BG, U_FRONT,
-                              U_LINE, UNI_SIZE)
+from .kernels.program import (BASE_LIT, OP_DRAW, P_ALPHA, P_BASE, P_SHADE, PROG_SIZE, SHADE_NONE, U_ALPHA_BACK,
+                              U_ALPHA_FRONT, U_BACK, U_BG, U_BG_ALPHA, U_FRONT, U_LINE, UNI_SIZE)
 
 
 def _f32(color) -> np.ndarray:
@@ -41,9 +41,14 @@ class Program:
     cmap: np.ndarray = field(default_factory=lambda: np.zeros((256, 3), dtype=np.float32))
     texels: np.ndarray = field(default_factory=lambda: np.zeros((1, 4), dtype=np.uint8))     # (N, 4)
     levels: np.ndarray = field(default_factory=lambda: np.zeros((1, 3), dtype=np.int64))     # (V, 3)
-    mat: np.ndarray = field(default_factory=lambda: np.ones((1, 4), dtype=np.float32))       # (k, 4)
+    mat: np.ndarray = field(default_factory=lambda: np.array([[1, 1, 1, 1, -1, 0]], dtype=np.float32))  # (k, 6)
     mat_lv: np.ndarray = field(default_factory=lambda: np.zeros((1, 2), dtype=np.int64))     # (k, 2)
     face_mat: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int32))        # (m,) or (1,)
+
+    def __post_init__(self):
+        if self.prog[P_ALPHA] == 0 and self.uni[U_ALPHA_FRONT] == 0:    # fresh arrays: opaque, no alpha plane
+            self.prog[P_ALPHA] = -1
+            self.uni[U_ALPHA_FRONT] = self.uni[U_ALPHA_BACK] = self.uni[U_BG_ALPHA] = 1.0
 
     def set(self, index: int, value) -> None:
         self.prog[index] = int(value)

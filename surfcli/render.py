@@ -72,7 +72,7 @@ class RenderSettings:
     ambient: float | None = None                      # None: 0.25 (see shading.light_rig)
     color: tuple | None = None                        # None: the mesh's vertex colours, else DEFAULT_COLOR
     back_color: tuple | None = None                   # None: the same as color
-    background: tuple = DEFAULT_BACKGROUND
+    background: tuple = DEFAULT_BACKGROUND           # RGB, or RGBA: alpha < 1 writes RGBA images (none: alpha 0)
     cull: str = "none"
     hidden: str = "zbuffer"                           # zbuffer | painter | none (see surfcli.hidden)
     style: str = "surface"                            # one of STYLES
@@ -92,6 +92,8 @@ class RenderSettings:
     texture: object = None                            # None: the file's; "none": off; a surfcli.texture.Texture
     texture_filter: str = "trilinear"                 # nearest | bilinear | trilinear
     texture_wrap: str = "repeat"                      # repeat | clamp
+    opacity: float | None = None                      # 0..1 both sides; None: --color's alpha, else opaque
+    back_opacity: float | None = None                 # 0..1 the inner side; None: the same as the outer side
 
     def specular_ks(self) -> float:
         if self.shade == "none":
@@ -296,6 +298,10 @@ def validate_settings(settings: RenderSettings) -> None:
     if settings.colormap is not None:
         from .colormaps import table
         table(settings.colormap)                            # an unknown name lists the known ones
+    for name in ("opacity", "back_opacity"):
+        a = getattr(settings, name)
+        if a is not None and not (isinstance(a, (int, float)) and math.isfinite(a) and 0 <= a <= 1):
+            raise ValueError(f"{name.replace('_', ' ')} must be between 0 and 1, got {a!r}")
     if settings.clim is not None:
         lo, hi = (float(settings.clim[0]), float(settings.clim[1]))
         if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
@@ -381,22 +387,47 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             from .pipeline import constant_program
             fill = rgb(settings.background if settings.fill is None else settings.fill)
             look = Look(constant_program(fill, fill, rgb(settings.background), rgb(settings.line_color)))
+        alpha = _opacity_program(mesh, settings, look, surface)
         timings["shade"] = time.perf_counter() - t
         plan = plan_for(look.planes if polygons else 0, look.extra_bytes)
         check_budget(plan, settings)
+        limit = _fragment_budget(plan, settings, look.planes if polygons else 0) if alpha.blended else 0
 
         t = time.perf_counter()
         # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
         order = draw_order(mesh, camera, settings.hidden)
+        n_opaque = mesh.n_faces
+        if alpha.blended:
+            from .kernels.program import BLEND_DEPTH, BLEND_ORDER, P_BLEND
+            if settings.hidden == "zbuffer":
+                look.program.set(P_BLEND, BLEND_DEPTH)
+                if alpha.transparent:        # the opaque faces first, drawn by the z-buffer
+                    from .transparency import partition
+                    order, n_opaque = partition(alpha.faces)
+            else:                            # every face blended in drawing order (the painter's wrong answer)
+                look.program.set(P_BLEND, BLEND_ORDER)
+                n_opaque = 0
         draw_faces = mesh.faces
         if order is not None:
             draw_faces = np.ascontiguousarray(mesh.faces[order])
             look.program.reorder_faces(order)
         mvp = camera.view_projection()
+        blend = dict(n_opaque=n_opaque, alpha=alpha.background < 1.0, limit=limit) if alpha.blended else None
         if lines:
             color, depth_ndc, rstats = _render_lines(
                 mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
-                points, segments, workers)
+                points, segments, workers, blend)
+        elif blend is not None:
+            color, rstats = _blended(raster.rasterize_blended, settings, plan.threads, look, mesh.vertices, draw_faces,
+                                     n_opaque, width, height, aa, mvp, look.program, look.var_f,
+                                     None if look.var_b is look.var_f else look.var_b, cull=settings.cull,
+                                     derivatives=look.derivatives, workers=workers, alpha=blend["alpha"],
+                                     limit=limit)
+
+            def depth_ndc():
+                one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
+                                       threads=settings.threads, matrix=mvp)
+                return one.depth
         else:
             color, rstats = raster.rasterize_resolved(
                 mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
@@ -415,6 +446,72 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
                  back_vertex_colors=look.back_vertex_colors, base=look.base, timings=timings, stats=stats,
                  _depth_ndc=depth_ndc)
+
+
+def _opacity_program(mesh: Mesh, settings: RenderSettings, look: Look, surface: bool):
+    """The render's opacities (:func:`surfcli.transparency.opacity`) put into its program: the sides'
+    and the background's, and a varying plane of the vertex opacities when a file has them."""
+    from .kernels import program as K
+    from .transparency import opacity
+    alpha = opacity(mesh, settings, look.base, surface)
+    prog = look.program
+    prog.uni[K.U_ALPHA_FRONT] = alpha.front
+    prog.uni[K.U_ALPHA_BACK] = alpha.back
+    prog.uni[K.U_BG_ALPHA] = alpha.background
+    if not surface and alpha.background < 1.0 and settings.fill is None:
+        # the hiding fill of a transparent background hides the lines behind it and is itself unseen
+        prog.uni[K.U_ALPHA_FRONT] = prog.uni[K.U_ALPHA_BACK] = 0.0
+    if alpha.vertex is not None and alpha.transparent:
+        plane = alpha.vertex.reshape(-1, 1)
+        same = look.var_b is look.var_f
+        if look.var_f is None:
+            look.var_f = np.ascontiguousarray(plane)
+        else:
+            prog.set(K.P_ALPHA, look.var_f.shape[1])
+            look.var_f = np.ascontiguousarray(np.concatenate([look.var_f, plane], axis=1), dtype=np.float32)
+        if look.var_f.shape[1] == 1:
+            prog.set(K.P_ALPHA, 0)
+        look.var_b = look.var_f if same or look.var_b is None else np.ascontiguousarray(
+            np.concatenate([look.var_b, plane], axis=1), dtype=np.float32)
+    return alpha
+
+
+def _fragment_budget(plan, settings: RenderSettings, planes: int) -> int:
+    """The most fragments one tile's lists may hold: what the memory budget leaves after the
+    plan's buffers and the blended path's own, shared by the threads.  BudgetError when that
+    is not even transparency.MIN_LAYERS layers of one tile."""
+    from .pipeline import TILE_H, TILE_W
+    from .transparency import MIN_LAYERS, fragment_bytes, fragment_limit, tile_bytes
+    extra = tile_bytes(plan.aa, plan.threads)
+    if plan.target == "frame":
+        extra += plan.width * plan.aa * plan.height * plan.aa * 4       # the frame's fragment counts
+    free = memory_budget(settings) - plan.bytes() - extra
+    limit = fragment_limit(free, planes, plan.threads)
+    need = MIN_LAYERS * (plan.aa * -(-TILE_W // plan.aa)) * (plan.aa * -(-TILE_H // plan.aa))
+    if limit < need:
+        raise BudgetError(
+            f"transparency needs room for at least {need} fragments per screen tile and thread "
+            f"({format_bytes(need * fragment_bytes(planes) * plan.threads + extra)} with this plan's "
+            f"{format_bytes(plan.bytes())}), over the budget of {format_bytes(memory_budget(settings))}; "
+            "raise it with --max-memory or SURFCLI_MAX_MEMORY")
+    return limit
+
+
+def _blended(fn, settings: RenderSettings, threads: int, look: Look, *args, **kwargs):
+    """fn(*args, **kwargs) (a blended raster), its FragmentLimit turned into a BudgetError that says
+    what one tile needed."""
+    from .raster import FragmentLimit
+    from .transparency import fragment_bytes
+    try:
+        return fn(*args, **kwargs)
+    except FragmentLimit as exc:
+        per = fragment_bytes(look.planes)
+        raise BudgetError(
+            f"one screen tile of this render needs {exc.fragments} transparent fragments "
+            f"({format_bytes(exc.fragments * per * threads)} of fragment lists for {threads} "
+            f"thread{'s' if threads > 1 else ''}), over what the budget of "
+            f"{format_bytes(memory_budget(settings))} leaves; raise it with --max-memory or SURFCLI_MAX_MEMORY, "
+            "or draw at a lower --aa") from None
 
 
 def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: int, n_points: int = 0,
@@ -630,18 +727,22 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
     from .kernels import program as K
     prog.set(K.P_FILTER, K.FILTERS[settings.texture_filter])
     prog.set(K.P_WRAP, K.WRAPS[settings.texture_wrap])
+    from .texture import Material
     if settings.texture is not None and not isinstance(settings.texture, str):
-        materials = [(np.ones(4), settings.texture)]     # --texture IMAGE: one texture, white material
+        materials = [Material("", np.ones(4), settings.texture)]     # --texture IMAGE: one texture, white material
         face_mat = np.zeros(1, dtype=np.int32)
     else:
         off = isinstance(settings.texture, str)           # --texture none: the materials' colours only
-        materials = [(np.asarray(m.color, dtype=np.float64), None if off else m.texture) for m in mesh.materials]
+        materials = [m if not off else Material(m.name, m.color, None, m.alpha_mode, m.alpha_cutoff)
+                     for m in mesh.materials]
         face_mat = mesh.face_material
     texels, levels, mat, mat_lv = [], [], [], []
     offset = 0
     cache = {}
-    for color, texture in materials:
-        mat.append(color)
+    for material in materials:
+        texture = material.texture
+        # r, g, b, then the opacity's alpha, cut-out threshold and texture-alpha flag (see Material.opacity_row)
+        mat.append(np.r_[np.asarray(material.color, dtype=np.float64)[:3], material.opacity_row()])
         if texture is None:
             mat_lv.append((0, 0))
             continue
@@ -654,7 +755,8 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
             texels.append(pyr.texels)
             offset += len(pyr.texels)
         mat_lv.append(cache[id(texture)])
-    prog.mat = np.asarray(mat, dtype=np.float32).reshape(-1, 4)
+    prog.mat = np.asarray(mat, dtype=np.float32).reshape(-1, 6)
+    prog.set(K.P_TEXALPHA, 1 if any(row[5] > 0 for row in mat) else 0)
     prog.mat_lv = np.asarray(mat_lv, dtype=np.int64).reshape(-1, 2)
     if texels:
         prog.texels = texels[0] if len(texels) == 1 else np.ascontiguousarray(np.concatenate(texels))
@@ -751,9 +853,12 @@ def line_offsets(eye_depth: np.ndarray, camera: Camera, radius: float, line_widt
 
 
 def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
-                  points, segments, workers):
+                  points, segments, workers, blend=None):
     """The styles with lines: whole-frame sample buffers, the polygons' pass, then the lines' pass,
-    then the shade stage with the lines on top.  Returns (color, depth_ndc callable, stats)."""
+    then the shade stage with the lines on top.  With blend (n_opaque, alpha, limit: a blended
+    render), only the opaque faces draw before the lines, and the transparent ones are then
+    composited over both (:func:`surfcli.raster.rasterize_blended`).  Returns (color, depth_ndc
+    callable, stats)."""
     from . import raster
     from .kernels import program as K
     from .kernels import registry
@@ -770,8 +875,9 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
 
     def draw(a, shaded, pool):
         Ws, Hs = width * a, height * a
-        if polygons:
-            target = raster.rasterize(mesh.vertices, draw_faces, Ws, Hs,
+        faces = draw_faces if blend is None or not shaded else draw_faces[:blend["n_opaque"]]
+        if polygons and len(faces):
+            target = raster.rasterize(mesh.vertices, faces, Ws, Hs,
                                       varyings=look.var_f if shaded else None,
                                       varyings_back=(None if look.var_b is look.var_f else look.var_b) if shaded else None,
                                       cull=settings.cull, op=op, threads=settings.threads, workers=pool, matrix=mvp,
@@ -784,11 +890,23 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
         return target, lbuf, drawn
 
     target, lbuf, drawn = draw(aa, True, workers)
-    color = np.empty((height, width, 3), dtype=np.uint8)
     look.program.set(K.P_LINES, 1)
-    registry.get()._shade_resolve(target.prim, target.planes, lbuf, *look.program.args(), int(aa), color,
-                                  0, 0, height, width, 0, 0)
-    centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
+    bstats = {}
+    if blend is not None:
+        # the centre depth before the transparent faces: theirs is added by the depth pass below
+        centre_depth = None
+        from .workers import thread_count
+        color, bstats = _blended(raster.rasterize_blended, settings, thread_count(settings.threads), look,
+                                 mesh.vertices, draw_faces,
+                                 blend["n_opaque"], width, height, aa, mvp, look.program, look.var_f,
+                                 None if look.var_b is look.var_f else look.var_b, cull=settings.cull,
+                                 derivatives=look.derivatives, workers=workers, frame=(target, lbuf),
+                                 alpha=blend["alpha"], limit=blend["limit"])
+    else:
+        color = np.empty((height, width, 3), dtype=np.uint8)
+        registry.get()._shade_resolve(target.prim, target.planes, lbuf, *look.program.args(), int(aa), color,
+                                      0, 0, height, width, 0, 0)
+        centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
 
     def depth_ndc():
         if centre_depth is not None:
@@ -796,6 +914,11 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
         return draw(1, False, None)[0].depth       # later, when the render's thread pool is closed
 
     stats = dict(target.stats)
+    for key in ("max_tile_fragments", "listed_fragments"):
+        if key in bstats:
+            stats[key] = bstats[key]
+    if blend is not None:
+        stats["fragments"] = stats.get("fragments", 0) + bstats.get("fragments", 0)
     stats["lines"] = len(segments)
     stats["line_samples"] = drawn
     return color, depth_ndc, stats

@@ -23,6 +23,7 @@ counted in texel centres.  Texels are used as stored (no sRGB decoding).
 
 from __future__ import annotations
 
+import math
 import os
 import stat
 import warnings
@@ -75,6 +76,14 @@ class Texture:
         return int(self.image.shape[1])
 
     @property
+    def has_alpha(self) -> bool:
+        """Whether any texel is less than opaque (computed once)."""
+        cached = self.__dict__.get("_has_alpha")
+        if cached is None:
+            cached = self.__dict__["_has_alpha"] = bool((self.image[:, :, 3] < 255).any())
+        return cached
+
+    @property
     def height(self) -> int:
         return int(self.image.shape[0])
 
@@ -95,11 +104,20 @@ class Material:
     color   : (4,) float64 RGBA factor in 0..1 that multiplies the texels: MTL ``Kd``
               with ``d`` as alpha, glTF ``baseColorFactor``
     texture : the base colour texture (MTL ``map_Kd``, glTF ``baseColorTexture``) or None
+    alpha_mode : how the alpha is drawn (glTF ``alphaMode``): "OPAQUE" (ignored), "BLEND"
+              (the colour's alpha times the texture's is the opacity; an MTL ``d`` or ``Tr``
+              below 1 gives "BLEND" with the colour's alpha alone) or "MASK" (a cut-out:
+              opaque where that alpha reaches ``alpha_cutoff``, absent elsewhere)
+    alpha_cutoff : the cut-out's threshold (glTF ``alphaCutoff``, default 0.5)
+    texture_alpha : whether the texture's alpha multiplies the opacity (glTF BLEND and MASK)
     """
 
     name: str = ""
     color: np.ndarray = (1.0, 1.0, 1.0, 1.0)
     texture: Texture | None = None
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    texture_alpha: bool = False
 
     def __post_init__(self):
         color = np.array(self.color, dtype=np.float64).reshape(-1)
@@ -109,8 +127,31 @@ class Material:
             raise ValueError(f"a material colour must be 3 or 4 numbers in 0..1, got {self.color!r}")
         self.color = color
         self.name = str(self.name)
+        mode = str(self.alpha_mode).upper()
+        if mode not in ("OPAQUE", "BLEND", "MASK"):
+            raise ValueError(f"a material's alpha mode must be OPAQUE, BLEND or MASK, got {self.alpha_mode!r}")
+        self.alpha_mode = mode
+        cutoff = float(self.alpha_cutoff)
+        self.alpha_cutoff = cutoff if math.isfinite(cutoff) else 0.5
+        self.texture_alpha = bool(self.texture_alpha)
         if self.texture is not None and not isinstance(self.texture, Texture):
             raise TypeError(f"a material's texture must be a Texture or None, got {type(self.texture).__name__}")
+
+    def opacity_row(self) -> tuple[float, float, float]:
+        """(alpha, cutoff, texture alpha) as the kernels read them (see
+        :func:`surfcli.kernels.blend._fragment_colors`): the alpha drawn (1 for OPAQUE), the
+        cut-out's threshold (-1: not a cut-out), 1.0 when the texture's alpha counts."""
+        alpha = 1.0 if self.alpha_mode == "OPAQUE" else float(self.color[3])
+        cutoff = self.alpha_cutoff if self.alpha_mode == "MASK" else -1.0
+        tex = 1.0 if (self.texture_alpha and self.alpha_mode != "OPAQUE" and self.texture is not None
+                      and self.texture.has_alpha) else 0.0
+        return alpha, cutoff, tex
+
+    @property
+    def transparent(self) -> bool:
+        """Whether faces of this material can be other than opaque."""
+        alpha, cutoff, tex = self.opacity_row()
+        return alpha < 1.0 or cutoff >= 0.0 or tex > 0.0
 
 
 # --------------------------------------------------------------------------

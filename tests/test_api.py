@@ -175,16 +175,21 @@ def test_css_names_reach_the_picture(tmp_path):
     assert res.exit_code == 2 and "did you mean steelblue" in res.output
 
 
-def test_colour_alpha_is_kept_and_warned_about(tmp_path):
-    with pytest.warns(SurfcliWarning, match="alpha"):
+def test_colour_alpha_is_the_surfaces_opacity_and_ignored_for_lines(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         settings = surfcli.settings_from(color="#ff000080", back_color="#f008")
     assert settings.color == (1.0, 0.0, 0.0, 128 / 255)
     assert settings.back_color[3] == pytest.approx(0x88 / 255)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        surfcli.settings_from(color="#ff0000ff", background="white")       # opaque: no warning
-    res = cli_run("plot", "x", "--color", "#ff000080", *("--size", "20x15"), "-o", tmp_path / "alpha.png")
-    assert res.exit_code == 0 and res.stderr.count("warning: color (--color): the colour's alpha") == 1
+    # the colour's alpha draws as --opacity does (both sides take their own colour's alpha)
+    a = surfcli.plot("x*y", color="#ff000080", back_color="#ff000080", **SMALL)
+    b = surfcli.plot("x*y", color="#ff0000", opacity=128 / 255, **SMALL)
+    assert np.array_equal(a.color, b.color)
+    assert not np.array_equal(a.color, surfcli.plot("x*y", color="#ff0000", **SMALL).color)
+    with pytest.warns(SurfcliWarning, match="alpha.*ignored"):
+        surfcli.settings_from(line_color="#00000080")
+    res = cli_run("plot", "x", "--line-color", "#ff000080", *("--size", "20x15"), "-o", tmp_path / "alpha.png")
+    assert res.exit_code == 0 and res.stderr.count("warning: line_color (--line-color): the colour's alpha") == 1
 
 
 # ---------------------------------------------------------------------------

@@ -864,7 +864,8 @@ def _mtl_numbers(values: list[str]) -> list[float] | None:
 
 
 def _parse_mtl(text: str) -> dict:
-    """{name: {"kd": [r, g, b] or None, "d": float or None, "map_kd": str or None}} of an MTL file.
+    """{name: {"kd": [r, g, b] or None, "d": float or None, "map_kd": str or None}} of an MTL file
+    (d: the dissolve, or 1 - Tr when only ``Tr`` is given and is below 1).
 
     Names are read as trimesh reads them (the words after ``newmtl`` joined
     by single spaces), so that they match the names of its materials; a
@@ -890,6 +891,14 @@ def _parse_mtl(text: str) -> dict:
             values = _mtl_numbers(words[-1:])        # "d 0.5", "d -halo 0.5"
             if values:
                 current["d"] = values[0]
+                current["d_given"] = True
+        elif key == "tr" and not current.get("d_given"):
+            # "Tr 0.3": transparency, 1 - d (d wins when both are given).  Many exporters write
+            # "Tr 1" for an opaque material (capsule.obj and fuze.obj among them), which the
+            # letter of the format would make invisible: a Tr of 1 is read as opaque.
+            values = _mtl_numbers(words[-1:])
+            if values and values[0] < 1.0:
+                current["d"] = 1.0 - values[0]
         elif key == "map_kd":
             start = line.lower().index("map_kd") + 6
             current["map_kd"] = _map_file_name(line[start:]) or None
@@ -1029,7 +1038,7 @@ class _Materials:
             if file_name is not None and self.textures:
                 texture = self._texture_file(file_name, has_uv, self.mtl_folder)
             info = entry["kd"] is not None or entry["d"] is not None or file_name is not None
-            return Material(key[1], color, texture), info
+            return Material(key[1], color, texture, alpha_mode="BLEND" if color[3] < 1.0 else "OPAQUE"), info
         if kind == "ply":                           # a TextureFile comment: a white material with it
             texture = None
             if self.textures:
@@ -1062,7 +1071,17 @@ class _Materials:
                         problem = self.resolver.failed.get(uri, "cannot be read as an image") if uri else \
                             "cannot be read as an image"
                     self.warn(f"texture {label} {problem}; drawing the material's colour")
-        return Material(name or "", color, texture), factor is not None or image is not None or bool(images)
+        mode = str(getattr(material, "alphaMode", None) or "OPAQUE").upper()
+        cutoff = getattr(material, "alphaCutoff", None)
+        try:
+            cutoff = 0.5 if cutoff is None else float(cutoff)
+        except (TypeError, ValueError):
+            cutoff = 0.5
+        if mode not in ("OPAQUE", "BLEND", "MASK"):
+            self.warn(f"material {name!r}: unknown alphaMode {mode!r}; drawing it opaque")
+            mode = "OPAQUE"
+        return (Material(name or "", color, texture, alpha_mode=mode, alpha_cutoff=cutoff, texture_alpha=True),
+                factor is not None or image is not None or bool(images) or mode != "OPAQUE")
 
     def _gltf_images(self, material_name) -> list:
         """[(label, source, uri or None, is KTX2)] of the base colour images of the file's materials of this name."""

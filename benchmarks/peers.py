@@ -183,6 +183,17 @@ void main() {
 """
 
 
+_BLEND_FS = """
+#version 330
+uniform float u_alpha;
+smooth in vec3 v_col;
+out vec4 f_color;
+void main() {
+    f_color = vec4(v_col, u_alpha);
+}
+"""
+
+
 @dataclass
 class GLResult:
     seconds: float                 # median of the timed repeats
@@ -379,6 +390,22 @@ class Llvmpipe:
                                index_buffer=ibo, index_element_size=4)
         return GLScene(self, self._clip_prog, vao, width, height, (vbo, cbo, ibo))
 
+    def blend_scene(self, clip, faces, colors, alpha: float, width, height, background=(1.0, 1.0, 1.0)) -> "GLScene":
+        """Clip-space triangles drawn in the given order with ordinary alpha blending
+        (SRC_ALPHA, ONE_MINUS_SRC_ALPHA), no depth test: the cheapest correct method for layers
+        that are already sorted back to front.  ``draw_once`` times clear + draw + finish."""
+        prog = self._program("blend", _CLIP_VS, _BLEND_FS)
+        prog["u_alpha"].value = float(alpha)
+        ctx = self.ctx
+        vbo = ctx.buffer(np.ascontiguousarray(clip, dtype=np.float32).tobytes())
+        cbo = ctx.buffer(np.ascontiguousarray(colors, dtype=np.float32).tobytes())
+        ibo = ctx.buffer(np.ascontiguousarray(faces, dtype=np.uint32).tobytes())
+        vao = ctx.vertex_array(prog, [(vbo, "4f", "in_clip"), (cbo, "3f", "in_col")],
+                               index_buffer=ibo, index_element_size=4)
+        scene = BlendGLScene(self, prog, vao, width, height, (vbo, cbo, ibo))
+        scene.background = tuple(background)
+        return scene
+
     def fill_layers(self, n_layers: int, width: int, height: int, repeats: int = 5,
                     order: str = "back_to_front", with_depth: bool = False) -> GLResult:
         """`n_layers` full-screen Gouraud quads, depth test LESS.
@@ -520,6 +547,26 @@ class Llvmpipe:
             self.ctx.release()
         except Exception:
             pass
+
+
+class BlendGLScene(GLScene):
+    """A GLScene drawn with alpha blending on and the depth test off (see Llvmpipe.blend_scene)."""
+
+    def draw_once(self) -> float:
+        import moderngl
+        ctx = self.ctx
+        self.fbo.use()
+        ctx.viewport = (0, 0, self.width, self.height)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        t0 = time.perf_counter()
+        self.fbo.clear(*self.background, 1.0, depth=1.0)
+        self.vao.render(moderngl.TRIANGLES)
+        ctx.finish()
+        seconds = time.perf_counter() - t0
+        ctx.disable(moderngl.BLEND)
+        return seconds
 
 
 class ShadedGLScene(GLScene):

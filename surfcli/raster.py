@@ -132,11 +132,12 @@ def rasterize_blended(points, faces, n_opaque: int, width: int, height: int, aa:
     composited per sample, nearest first (or in face order when the program says
     BLEND_ORDER).  frame: (target, lbuf) whole-frame buffers that already hold the opaque
     triangles and the lines (then n_opaque must be 0).  alpha: an RGBA image, the
-    coverage in alpha.  limit: the most fragments one tile may list (a tile needing more
-    raises :class:`FragmentLimit`).
+    coverage in alpha.  limit: the most fragments a thread may hold listed at once (the lists
+    are made a strip of a tile at a time; a strip of aa columns needing more raises
+    :class:`FragmentLimit`).
 
     Returns (color (height, width, 3 or 4) uint8, stats), the stats with ``max_tile_fragments``
-    (the largest tile's list) and ``listed_fragments``.
+    (the most in one tile), ``max_list_fragments`` (the most held at once) and ``listed_fragments``.
     """
     from .kernels import registry
     kr = registry.get()
@@ -169,11 +170,11 @@ OP_DRAW_DEFAULT = 1            # OP_DRAW (the blend kernel chooses its operation
 
 
 class FragmentLimit(ValueError):
-    """One screen tile's fragment lists would need more memory than the budget allows."""
+    """The fragment lists of the narrowest strip of a screen tile would need more memory than the budget allows."""
 
     def __init__(self, fragments: int, limit: int):
-        super().__init__(f"one screen tile needs {fragments} transparent fragments, over the {limit} "
-                         "the memory budget allows")
+        super().__init__(f"a strip of one screen tile needs {fragments} transparent fragments at once, over the "
+                         f"{limit} the memory budget allows")
         self.fragments = fragments
         self.limit = limit
 
@@ -212,7 +213,9 @@ def _blend_stats(draw) -> None:
     if over:
         raise FragmentLimit(over, draw["limit"])
     draw["summary"] = {"max_tile_fragments": max((int(s[0]) for s in rows), default=0),
-                       "listed_fragments": sum(int(s[1]) for s in rows)}
+                       "listed_fragments": sum(int(s[1]) for s in rows),
+                       "max_list_fragments": max((int(s[3]) for s in rows), default=0),
+                       "layered_tiles": sum(int(s[4]) for s in rows)}
 
 
 def _queue(work: np.ndarray, threads: int) -> np.ndarray:

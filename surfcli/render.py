@@ -480,17 +480,17 @@ def _fragment_budget(plan, settings: RenderSettings, planes: int) -> int:
     """The most fragments one tile's lists may hold: what the memory budget leaves after the
     plan's buffers and the blended path's own, shared by the threads.  BudgetError when that
     is not even transparency.MIN_LAYERS layers of one tile."""
-    from .pipeline import TILE_H, TILE_W
+    from .pipeline import TILE_H
     from .transparency import MIN_LAYERS, fragment_bytes, fragment_limit, tile_bytes
     extra = tile_bytes(plan.aa, plan.threads)
     if plan.target == "frame":
         extra += plan.width * plan.aa * plan.height * plan.aa * 4       # the frame's fragment counts
     free = memory_budget(settings) - plan.bytes() - extra
     limit = fragment_limit(free, planes, plan.threads)
-    need = MIN_LAYERS * (plan.aa * -(-TILE_W // plan.aa)) * (plan.aa * -(-TILE_H // plan.aa))
+    need = MIN_LAYERS * plan.aa * (plan.aa * -(-TILE_H // plan.aa))      # layers of the narrowest strip
     if limit < need:
         raise BudgetError(
-            f"transparency needs room for at least {need} fragments per screen tile and thread "
+            f"transparency needs room for at least {need} fragments per thread "
             f"({format_bytes(need * fragment_bytes(planes) * plan.threads + extra)} with this plan's "
             f"{format_bytes(plan.bytes())}), over the budget of {format_bytes(memory_budget(settings))}; "
             "raise it with --max-memory or SURFCLI_MAX_MEMORY")
@@ -507,7 +507,8 @@ def _blended(fn, settings: RenderSettings, threads: int, look: Look, *args, **kw
     except FragmentLimit as exc:
         per = fragment_bytes(look.planes)
         raise BudgetError(
-            f"one screen tile of this render needs {exc.fragments} transparent fragments "
+            f"one screen tile of this render has {exc.fragments} transparent fragments in "
+            f"{'one column' if int(settings.aa) == 1 else f'a strip {int(settings.aa)} columns wide'} of samples "
             f"({format_bytes(exc.fragments * per * threads)} of fragment lists for {threads} "
             f"thread{'s' if threads > 1 else ''}), over what the budget of "
             f"{format_bytes(memory_budget(settings))} leaves; raise it with --max-memory or SURFCLI_MAX_MEMORY, "

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 FRAGMENT_BYTES = 4 + 4 + 16 + 8       # a listed fragment: depth, primitive id, colour and opacity, sort index
-MIN_LAYERS = 4                        # the budget must leave room for this many fragments per tile sample
+MIN_LAYERS = 4                        # the budget must leave room for this many layers of one strip of a tile
 
 
 @dataclass

@@ -130,6 +130,50 @@ def test_a_stack_of_parallel_quads_matches_the_formula():
     assert (got == got[8, 8]).all()
 
 
+def vertex_color_program(alpha, mode) -> Program:
+    """Unlit, the finished colour interpolated from the vertices, at one opacity (the layered path's kind)."""
+    p = Program()
+    p.set(K.P_SHADE, K.SHADE_VERTEX)
+    p.set(K.P_BASE, K.BASE_LIT)
+    p.set(K.P_COLOR, 0)
+    p.set(K.P_BLEND, mode)
+    p.uni[K.U_ALPHA_FRONT] = p.uni[K.U_ALPHA_BACK] = alpha
+    p.color(K.U_BG, (1.0, 1.0, 1.0))
+    return p
+
+
+@pytest.mark.parametrize("order", ["back_to_front", "front_to_back"])
+def test_layered_tiles_give_the_lists_bits(order):
+    """Tiles whose transparent triangles lie in depth ranges apart are gathered without lists;
+    the picture is the lists' bit for bit, and tiles where ranges overlap fall back to lists."""
+    from surfcli.raster import rasterize_blended
+    rng = np.random.default_rng(5)
+    n = 12
+    z = np.linspace(0.8, -0.8, n) if order == "back_to_front" else np.linspace(-0.8, 0.8, n)
+    quads = []
+    for k in range(n):
+        x0, y0 = rng.uniform(-1.2, 0.2, 2)
+        x1, y1 = x0 + rng.uniform(0.6, 1.4), y0 + rng.uniform(0.6, 1.4)
+        quads.append([[x0, y0, z[k]], [x1, y0, z[k]], [x1, y1, z[k] + 0.01], [x0, y1, z[k] + 0.01]])
+    quads.append([[-1, -1, -0.9], [1, -1, 0.9], [1, 1, 0.9], [-1, 1, -0.9]])       # through them all
+    pts = np.array(quads, dtype=np.float64).reshape(-1, 3)
+    faces = np.array([[4 * q, 4 * q + 1, 4 * q + 2] for q in range(n + 1)] + [[4 * q, 4 * q + 2, 4 * q + 3]
+                                                                               for q in range(n + 1)], np.int32)
+    colors = rng.uniform(0, 1, size=(len(pts), 3)).astype(np.float32)
+    layered = {}
+    keep = np.r_[np.arange(n), np.arange(n + 1, 2 * n + 1)]     # every face but the crossing quad's
+    for crossing in (True, False):
+        f = faces if crossing else faces[keep]
+        out = {}
+        for mode in (K.BLEND_DEPTH, K.BLEND_LISTS):
+            out[mode] = rasterize_blended(pts, f, 0, 600, 40, 2, np.eye(4), vertex_color_program(0.45, mode), colors)
+        assert np.array_equal(out[K.BLEND_DEPTH][0], out[K.BLEND_LISTS][0])
+        assert out[K.BLEND_LISTS][1]["layered_tiles"] == 0
+        layered[crossing] = out[K.BLEND_DEPTH][1]["layered_tiles"]
+    # the crossing quad overlaps every layer's depths: the tiles it shares with them take the lists
+    assert layered[False] == 3 * 5 > layered[True]          # 1200 x 80 samples: 3 x 5 tiles
+
+
 def test_ties_in_depth_follow_the_input_order():
     pts = np.array([[-1, -1, 0.25], [3, -1, 0.25], [-1, 3, 0.25]] * 2, dtype=np.float64)
     faces = np.array([[0, 1, 2], [3, 4, 5]], dtype=np.int32)
@@ -230,7 +274,7 @@ def test_ply_rgba_vertex_colours_are_blended(tmp_path):
     a = 128 / 255
     want = np.round(255 * np.array([1.0, 1 - a, 1 - a]))
     assert np.abs(f.color[18, 24].astype(int) - want).max() <= 1
-    assert f.stats["listed_fragments"] > 0
+    assert f.stats["listed_fragments"] + f.stats["layered_tiles"] > 0
 
 
 def test_mtl_dissolve_and_tr(tmp_path):
@@ -319,7 +363,7 @@ def test_background_none_with_a_transparent_surface_and_lines(tmp_path):
 # memory
 
 def test_a_tile_over_the_budget_is_a_clear_error(tmp_path):
-    n = 400
+    n = 1200                      # more layers than the layered path takes: lists, a strip of 1 x 16 samples at least
     quads = np.array([[[-1, -1, z], [1, -1, z], [1, 1, z], [-1, 1, z]] for z in np.linspace(-0.5, 0.5, n)])
     pts = quads.reshape(-1, 3)
     faces = np.array([[4 * q, 4 * q + 1, 4 * q + 2] for q in range(n)] + [[4 * q, 4 * q + 2, 4 * q + 3]
@@ -328,17 +372,15 @@ def test_a_tile_over_the_budget_is_a_clear_error(tmp_path):
     args = dict(size=(64, 48), aa=1, opacity=0.1, ortho=True, elevation=90, azimuth=-90, shade="none")
     ok = surfcli.render_mesh(mesh, **args)
     assert ok.stats["max_tile_fragments"] % n == 0 and ok.stats["max_tile_fragments"] >= 16 * 32 * n
-    with pytest.raises(BudgetError, match="one screen tile of this render needs .* transparent fragments"):
-        surfcli.render_mesh(mesh, max_memory="12M", **args)
+    with pytest.raises(BudgetError, match="one screen tile of this render has .* transparent fragments in one column of samples"):
+        surfcli.render_mesh(mesh, max_memory="1700K", threads=2, **args)
     path = tmp_path / "layers.obj"
     path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in pts)
                     + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
-    res = cli_run("render", path, "--opacity", "0.1", "--max-memory", "12M", "--size", "64x48", "--aa", "1",
+    res = cli_run("render", path, "--opacity", "0.1", "--max-memory", "2200K", "--threads", "2", "--size", "64x48", "--aa", "1",
                   "--elevation", "90", "--ortho", "--up", "z", "-o", tmp_path / "x.png")
     assert res.exit_code == 1 and "transparent fragments" in res.output and "Traceback" not in res.output
     assert not (tmp_path / "x.png").exists()
-    with pytest.raises(BudgetError, match="transparency needs room"):
-        surfcli.render_mesh(mesh, max_memory="2M", **args)
 
 
 def test_opacity_options_are_checked(tmp_path):

@@ -27,8 +27,8 @@ import numpy as np
 
 from . import kernel
 from .atomic import _fetch_add
-from .program import (BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_COUNT, OP_DEPTH, OP_LIST, OP_TEST, P_BASE,
-                      P_FILTER, U_BG)
+from .program import (BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_COUNT, OP_DEPTH, OP_LIST, OP_OVER, OP_TEST,
+                      P_BASE, P_FILTER, U_BG)
 from .raster import HALF, SUBPIXEL
 from .shade import _shade_resolve, _to_byte
 
@@ -273,6 +273,95 @@ def _span_uv3(i0, i1, pid, zc, dz, wc, w_di, w_dj, c0, d0, j0, c1, d1, j1, c2, d
                 ty[k] = np.float32((j1 - e1 * w_dj) * wv)
 
 
+@kernel
+def _span_list(i0, i1, pid, zc, dz, wc, w_di, w_dj, K, a_row, a_di, a_dj, lbx0, nd, mark, depth, cnt, jl, count_only,
+               lz, lp, lv):
+    """The A-buffer's span (OP_COUNT, OP_LIST): for columns [i0, i1) of row jl, each sample whose
+    depth passes the test against the opaque depth advances its slot cnt[jl, i]; unless
+    count_only, the fragment -- depth, primitive id, K varyings and their derivatives as
+    :func:`_span_short` computes them -- goes to that slot of the lists lz (n,), lp (1, n),
+    lv (planes, 1, n).  Every value is computed from the sample's column alone (not from i0),
+    so that counting a whole tile and listing a strip of it agree sample for sample."""
+    for k in range(K):
+        a_row[k] = a_row[k] - lbx0 * a_di[k]          # at column 0
+    cap = lz.shape[0]
+    for i in range(i0, i1):
+        zf = np.float32(zc + i * dz)
+        if not (zf < depth[jl, i]):
+            continue
+        tc = cnt[jl, i]
+        cnt[jl, i] = tc + 1
+        if count_only or tc >= cap:
+            continue
+        lz[tc] = zf
+        lp[0, tc] = pid
+        if K == 0:
+            continue
+        wv = 1.0 / (wc + i * w_di)
+        for k in range(K):
+            lv[k, 0, tc] = np.float32((a_row[k] + i * a_di[k]) * wv)
+        for k in range(0 if mark else nd):
+            a = np.float64(lv[k, 0, tc])
+            lv[K + 2 * k, 0, tc] = np.float32((a_di[k] - a * w_di) * wv)
+            lv[K + 2 * k + 1, 0, tc] = np.float32((a_dj[k] - a * w_dj) * wv)
+        if mark:
+            lv[K, 0, tc] = np.nan
+
+
+# ov, the constants of OP_OVER's triangle (see _span_over)
+OV_SIZE = 12
+OV_CV = 0            # the varying plane of the finished colour, or -1: the side's constant colour
+OV_KA = 1            # the varying plane of the vertex opacity, or -1
+OV_ALPHA = 2         # the sides' opacities (outer, inner)
+OV_FRONT = 4         # the sides' constant colours (outer 3, inner 3)
+OV_ROW = 10          # acc's sample (0, 0) is the buffers' (row, column)
+
+
+@kernel
+def _span_over(i0, i1, pid, zc, dz, wc, w_di, K, a_row, a_di, lbx0, depth, jl, acc, ov):
+    """OP_OVER's span: for columns [i0, i1) of row jl, each sample in front of the opaque depth
+    adds this triangle's fragment under the light still let through: acc (5, h, w) f8 holds,
+    per sample, the premultiplied colour (3) and coverage gathered so far and the light still
+    let through, (acc[4] = 1 to begin with), and the triangles of a tile come nearest first
+    (see surfcli.kernels.blend._layered).  A fragment's colour and opacity are computed as the
+    A-buffer computes them (:func:`_span_list`, then ``_fragment_rows``), and gathered as its
+    composite does, so the bits are the same."""
+    for k in range(K):
+        a_row[k] = a_row[k] - lbx0 * a_di[k]          # at column 0
+    cv = int(ov[OV_CV])
+    ka = int(ov[OV_KA])
+    back = (pid & 1) == 1
+    alpha0 = ov[OV_ALPHA + 1] if back else ov[OV_ALPHA]
+    at = OV_FRONT + 3 if back else OV_FRONT
+    c0 = np.float32(ov[at])
+    c1 = np.float32(ov[at + 1])
+    c2 = np.float32(ov[at + 2])
+    ar = jl - int(ov[OV_ROW])
+    ac = int(ov[OV_ROW + 1])
+    for i in range(i0, i1):
+        zf = np.float32(zc + i * dz)
+        if not (zf < depth[jl, i]):
+            continue
+        t = acc[4, ar, i - ac]
+        if t <= 0.0:
+            continue
+        wv = 1.0 / (wc + i * w_di)
+        if cv >= 0:
+            c0 = np.float32((a_row[cv] + i * a_di[cv]) * wv)
+            c1 = np.float32((a_row[cv + 1] + i * a_di[cv + 1]) * wv)
+            c2 = np.float32((a_row[cv + 2] + i * a_di[cv + 2]) * wv)
+        alpha = alpha0
+        if ka >= 0:
+            alpha *= min(max(np.float64(np.float32((a_row[ka] + i * a_di[ka]) * wv)), 0.0), 1.0)
+        wt = t * np.float64(np.float32(alpha))
+        acc[0, ar, i - ac] += wt * c0
+        acc[1, ar, i - ac] += wt * c1
+        acc[2, ar, i - ac] += wt * c2
+        acc[3, ar, i - ac] += wt
+        t -= wt
+        acc[4, ar, i - ac] = t if t > 0.0 else 0.0
+
+
 SHORT_SPAN = 24      # spans up to this many samples take the one-loop path (_span_short)
 
 
@@ -350,7 +439,7 @@ def _lod_needed(iw0, iw1, iw2, s0, s1, s2, t0, t1, t2, s_di, s_dj, t_di, t_dj, w
 
 @kernel
 def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod,
-               depth, prim, vbuf, cnt, lz, lp, lv, op, do_count, scratch, mrow, wrow):
+               depth, prim, vbuf, cnt, lz, lp, lv, acc, ov, op, do_count, scratch, mrow, wrow):
     """Fill triangles bins[lo:hi] into sample rows [row0, row1) and columns [col0, col1).
 
     The buffers hold sample (row, col) at (row - oy, col - ox): depth (h, w) f4,
@@ -371,6 +460,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
     wdepth = op != OP_TEST
     wcolor = op != OP_DEPTH
     listing = op == OP_COUNT or op == OP_LIST
+    over = op == OP_OVER
     frags = 0
     a_base = scratch[0]
     a_di = scratch[1]
@@ -444,8 +534,10 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
         iw0 = sv[v0, 3]
         iw1 = sv[v1, 3]
         iw2 = sv[v2, 3]
-        if tmax - tmin < 6 or listing:
-            # (A-buffer passes take this path for every triangle: each fragment goes to a list.)
+        if tmax - tmin < 6 and not (listing or over):
+            # (The A-buffer passes never take this path: its choice depends on the columns the
+            # triangle is clipped to, and the counting and listing passes must compute the
+            # same depths, whatever part of a tile each covers.)
             # Most triangles of a fine mesh are this narrow and cover a
             # sample or two, or none: test each sample of the box and,
             # only for the covered ones, interpolate from the exact
@@ -488,38 +580,25 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     zf = np.float32(l0 * z0 + l1 * z1 + l2 * z2)
                     if test and not (zf < depth[jl, i]):
                         continue
-                    tj = jl
-                    tc = i
-                    if listing:
-                        # an A-buffer pass: count the fragment, or append it to its sample's list
-                        tc = cnt[jl, i]
-                        cnt[jl, i] = tc + 1
-                        if op == OP_COUNT:
-                            continue
-                        tj = 0
-                        lz[tc] = zf
-                        lp[0, tc] = pid
-                    else:
-                        if wdepth:
-                            depth[jl, i] = zf
-                        if not wcolor:
-                            continue
-                        prim[jl, i] = pid
+                    if wdepth:
+                        depth[jl, i] = zf
+                    if not wcolor:
+                        continue
+                    prim[jl, i] = pid
                     if K > 0:
-                        out = lv if listing else vbuf
                         q0 = l0 * iw0
                         q1 = l1 * iw1
                         q2 = l2 * iw2
                         rs = 1.0 / (q0 + q1 + q2)
                         for k in range(K):
-                            out[k, tj, tc] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
+                            vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
                                                          + q2 * var[v2, k]) * rs)
                         for k in range(0 if mark else nd):
-                            a = np.float64(out[k, tj, tc])
-                            out[K + 2 * k, tj, tc] = np.float32((a_di[k] - a * w_di) * rs)
-                            out[K + 2 * k + 1, tj, tc] = np.float32((a_dj[k] - a * w_dj) * rs)
+                            a = np.float64(vbuf[k, jl, i])
+                            vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * rs)
+                            vbuf[K + 2 * k + 1, jl, i] = np.float32((a_dj[k] - a * w_dj) * rs)
                         if mark:
-                            out[K, tj, tc] = np.nan
+                            vbuf[K, jl, i] = np.nan
                 r0_ += B0 * SUBPIXEL
                 r1_ += B1 * SUBPIXEL
                 r2_ += B2 * SUBPIXEL
@@ -615,7 +694,13 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                 zc = zr - lbx0 * z_di
                 # the same span code whatever the operation, so the painter's
                 # order draws the z-buffer's bits
-                if K == 2 and nd == 2 and wcolor:
+                if listing:
+                    _span_list(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, w_dj, K, a_row, a_di, a_dj, lbx0,
+                               nd, mark, depth, cnt, jl, op == OP_COUNT, lz, lp, lv)
+                elif over:
+                    _span_over(i0, i1, pid, zc, z_di, wr - lbx0 * w_di, w_di, K, a_row, a_di, lbx0, depth, jl,
+                               acc, ov)
+                elif K == 2 and nd == 2 and wcolor:
                     # texture coordinates and their derivatives (a textured surface), in one loop
                     wc = wr - lbx0 * w_di
                     _span_uv(i0, i1, pid, zc, z_di, wc, w_di, w_dj, a_row[0] - lbx0 * a_di[0], a_di[0], a_dj[0],
@@ -678,6 +763,8 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     no_z = np.zeros(1, dtype=np.float32)       # (no fragment lists)
     no_p = np.zeros((1, 1), dtype=np.int32)
     no_v = np.zeros((1, 1, 1), dtype=np.float32)
+    no_acc = np.zeros((1, 1, 1))
+    no_ov = np.zeros(OV_SIZE)
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -687,7 +774,8 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         col0 = (tile % n_tx) * tile_w
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, min(H, row0 + tile_h), col0,
                             min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, one_mat, all_lod,
-                            depth, prim, vbuf, cnt, no_z, no_p, no_v, op, do_count, scratch, mrow, wrow)
+                            depth, prim, vbuf, cnt, no_z, no_p, no_v, no_acc, no_ov, op, do_count, scratch, mrow,
+                            wrow)
     return frags
 
 
@@ -729,6 +817,8 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     no_lines = np.zeros((1, 1), dtype=np.float32)
     no_lz = np.zeros(1, dtype=np.float32)
     no_lv = np.zeros((1, 1, 1), dtype=np.float32)
+    no_acc = np.zeros((1, 1, 1))
+    no_ov = np.zeros(OV_SIZE)
     # (scalars, not an array: stores to out could alias an array's bytes, so each would be re-read)
     bg0 = _to_byte(uni[U_BG])
     bg1 = _to_byte(uni[U_BG + 1])
@@ -763,7 +853,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
                 prow[il] = -1
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
                             bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod, depth, prim, vbuf, no_count,
-                            no_lz, no_count, no_lv, op, False, scratch, mrow, wrow)
+                            no_lz, no_count, no_lv, no_acc, no_ov, op, False, scratch, mrow, wrow)
         ny = (row1 - row0) // aa
         nx = (col1 - col0) // aa
         _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,

@@ -18,6 +18,7 @@ OP_ALWAYS = 2       # no test, write everything (drawing order decides: the pain
 OP_TEST = 3         # depth test, write primitive id and varyings, keep the depth (for blending)
 OP_COUNT = 4        # depth test, write nothing, count the passing fragments per sample (an A-buffer's sizes)
 OP_LIST = 5         # depth test, append each passing fragment (depth, id, varyings) to its sample's list
+OP_OVER = 6         # depth test, add the fragment under what earlier ones let through (nearest-first layers)
 
 # ---- prog fields
 P_SHADE = 0         # how light is applied: SHADE_*
@@ -61,6 +62,7 @@ WRAPS = {"repeat": WRAP_REPEAT, "clamp": WRAP_CLAMP}
 
 BLEND_DEPTH = 0     # nearest first by (depth, primitive id): the exact, order-independent result
 BLEND_ORDER = 1     # in the lists' order (drawing order), each over the last: the painter's blending
+BLEND_LISTS = 2     # as BLEND_DEPTH, always through the lists (no layered tiles: for tests and comparisons)
 
 # ---- uni fields
 U_KS = 0            # specular reflectance KS (0: none)

@@ -169,7 +169,7 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
             cbuf[2, j, i] = min(max(acc[2] * cbuf[2, j, i] + acc[5], 0.0), 1.0)
 
 
-@kernel
+@kernel(inline=True)
 def _fast_mode(prog):
     """Which finished colour the program's samples hold (FAST_*), or FAST_GENERAL."""
     if prog[P_BASE] != BASE_LIT:

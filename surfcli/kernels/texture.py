@@ -352,7 +352,7 @@ def _texture_pass(prim, vbuf, ku, kd, filt, wrap, texels, levels, mat, mat_lv, f
             cb[i] = np.float32(mat[m, 2] * b)
 
 
-@kernel
+@kernel(inline=True)
 def _texel_alpha(s, t, dsdx, dsdy, dtdx, dtdy, filt, wrap, texels, levels, first, count):
     """The texture's alpha (0..1) at (s, t), filtered as the colour is (GL_NEAREST, GL_LINEAR or
     GL_LINEAR_MIPMAP_LINEAR from the derivatives per sample step; NaN in dsdx: magnified): the

@@ -338,28 +338,39 @@ def _span_over(i0, i1, pid, zc, dz, wc, w_di, K, a_row, a_di, lbx0, depth, jl, a
     c2 = np.float32(ov[at + 2])
     ar = jl - int(ov[OV_ROW])
     ac = int(ov[OV_ROW + 1])
-    for i in range(i0, i1):
+    d = depth[jl, i0:i1]
+    s0 = acc[0, ar, i0 - ac:i1 - ac]
+    s1 = acc[1, ar, i0 - ac:i1 - ac]
+    s2 = acc[2, ar, i0 - ac:i1 - ac]
+    s3 = acc[3, ar, i0 - ac:i1 - ac]
+    s4 = acc[4, ar, i0 - ac:i1 - ac]
+    ia = np.float64(np.float32(alpha0))
+    for k in range(i1 - i0):
+        # branch-free, every value selected (so that the compiler vectorises the loop): a sample
+        # behind the opaque depth, or with no light left, keeps its values
+        i = i0 + k
         zf = np.float32(zc + i * dz)
-        if not (zf < depth[jl, i]):
-            continue
-        t = acc[4, ar, i - ac]
-        if t <= 0.0:
-            continue
+        t = s4[k]
+        m = (zf < d[k]) & (t > 0.0)
         wv = 1.0 / (wc + i * w_di)
+        r = c0
+        g = c1
+        b = c2
         if cv >= 0:
-            c0 = np.float32((a_row[cv] + i * a_di[cv]) * wv)
-            c1 = np.float32((a_row[cv + 1] + i * a_di[cv + 1]) * wv)
-            c2 = np.float32((a_row[cv + 2] + i * a_di[cv + 2]) * wv)
-        alpha = alpha0
+            r = np.float32((a_row[cv] + i * a_di[cv]) * wv)
+            g = np.float32((a_row[cv + 1] + i * a_di[cv + 1]) * wv)
+            b = np.float32((a_row[cv + 2] + i * a_di[cv + 2]) * wv)
+        alpha = ia
         if ka >= 0:
-            alpha *= min(max(np.float64(np.float32((a_row[ka] + i * a_di[ka]) * wv)), 0.0), 1.0)
-        wt = t * np.float64(np.float32(alpha))
-        acc[0, ar, i - ac] += wt * c0
-        acc[1, ar, i - ac] += wt * c1
-        acc[2, ar, i - ac] += wt * c2
-        acc[3, ar, i - ac] += wt
-        t -= wt
-        acc[4, ar, i - ac] = t if t > 0.0 else 0.0
+            alpha = np.float64(np.float32(alpha0 * min(max(np.float64(np.float32((a_row[ka] + i * a_di[ka]) * wv)),
+                                                           0.0), 1.0)))
+        wt = t * alpha
+        left = t - wt
+        s0[k] = s0[k] + wt * r if m else s0[k]
+        s1[k] = s1[k] + wt * g if m else s1[k]
+        s2[k] = s2[k] + wt * b if m else s2[k]
+        s3[k] = s3[k] + wt if m else s3[k]
+        s4[k] = (left if left > 0.0 else 0.0) if m else t
 
 
 SHORT_SPAN = 24      # spans up to this many samples take the one-loop path (_span_short)

@@ -3,8 +3,8 @@
     python benchmarks/run_all.py [--threads N] [--mesh PATH] [--texture-mesh fuze|capsule|PATH]
                                  [--no-matplotlib-1000] [--peer-only] [--full]
 
-The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill and
-bench_process.
+The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill,
+bench_blend and bench_process.
 
 Each benchmark runs in its own process (so one's memory or JIT state does not
 affect the next) with modest repeats (``--full``: the scripts' defaults), and
@@ -109,7 +109,7 @@ def texture_rows(texture: dict) -> list[str]:
 
 
 def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: dict | None = None,
-            texture: dict | None = None) -> str:
+            texture: dict | None = None, blend: dict | None = None) -> str:
     lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
              "|---|---|---|---|---|---|"]
     ntri = raster.get("triangles")
@@ -135,6 +135,13 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
         lines.append(f"| Fill: {fill.get('layers', 64)} full-screen depth-tested Gouraud layers, {fsize}, {case} "
                      f"| {fmt(fill.get('ours_mpix_s'), '.0f', ' Mpix/s')} | llvmpipe "
                      f"| {fmt(fill.get('peer_mpix_s'), '.0f', ' Mpix/s')} | {ratio(fill.get('ratio'))} | |")
+    if blend:
+        bsize = blend.get("size", "1920x1080").replace("x", "×")
+        lines.append(f"| Transparency: {blend.get('layers', 64)} full-screen layers at opacity "
+                     f"{blend.get('opacity', 0.5):g}, {bsize}, exact (any order) vs llvmpipe's blending pre-sorted "
+                     f"back to front | {fmt(None if blend.get('ours_s') is None else blend['ours_s'] * 1e3, '.0f', ' ms')} "
+                     f"| llvmpipe | {fmt(None if blend.get('peer_s') is None else blend['peer_s'] * 1e3, '.0f', ' ms')} "
+                     f"| {ratio(blend.get('ratio'))} | |")
     for n, rows in (proc.get("grids") or {}).items():
         ours = rows.get("surfcli", {})
         for peer in ("gnuplot", "matplotlib"):
@@ -164,7 +171,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
         f"surfcli {info.get('surfcli', 'n/a')}, commit {info.get('commit', 'n/a')}, run {info['date']}.",
     ]
     skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
-               for d in (raster, phong or {}, texture or {}, fill, proc)
+               for d in (raster, phong or {}, texture or {}, fill, blend or {}, proc)
                for k, v in d.items() if k.endswith("_skipped")]
     if skipped:
         notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
@@ -186,6 +193,7 @@ def main(argv=None) -> int:
         phong = run_bench("bench_phong.py", modest + common_opts + ["--mesh", str(args.mesh)], tmp)
         texture = run_bench("bench_texture.py", modest + common_opts + ["--mesh", str(args.texture_mesh)], tmp)
         fill = run_bench("bench_fill.py", modest + common_opts, tmp)
+        blend = run_bench("bench_blend.py", modest + common_opts, tmp)
         pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
         popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
             (["--peer-only"] if args.peer_only else [])
@@ -202,7 +210,7 @@ def main(argv=None) -> int:
     if mod is not None:
         info["surfcli"] = getattr(mod, "__version__", "?")
     print("\n\n## Summary (Markdown)\n")
-    print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture))
+    print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture, blend=blend))
     return 0
 
 

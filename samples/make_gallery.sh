@@ -37,3 +37,6 @@ surfcli render meshes/fuze.obj --shade phong $S -o render-fuze.png
 surfcli render meshes/capsule.obj --azimuth 30 --elevation 15 $S -o render-capsule.png
 surfcli render meshes/Duck.glb --shade phong $S -o render-duck-texture.png
 surfcli plot "sin(x)*cos(y)" --texture meshes/capsule0.jpg --shade phong $S -o plot-texture.png
+# transparency and transparent backgrounds (issue 10)
+surfcli param "$T" "$T2" "$T3" $TR --style surface+lines --lines 36x12 --opacity 0.55 --color "#2f6fd0" --back-color "#ff8c1a" --line-color "#1a1a1a" --shade phong --elevation 35 $S -o param-torus-transparent-lines.png
+surfcli render meshes/Duck.glb --background none --shade phong $S -o render-duck-transparent-background.png

@@ -403,7 +403,8 @@ def _render_options(fn, kind, default_output):
         click.option("--stats", is_flag=True,
                      help="Print 'name: count' lines on stderr: triangles, culled, clipped, exact_clipped "
                           "(clipped in exact arithmetic: crossing the view from very far), drawn, fragments, "
-                          "vertices."),
+                          "vertices; with transparency also listed_fragments, max_tile_fragments, "
+                          "max_list_fragments and layered_tiles."),
         click.option("--threads", type=click.IntRange(1, MAX_THREADS), default=None,
                      help="Threads to use.  [default: every core, or $SURFCLI_THREADS]"),
         click.option("--max-memory", type=BytesType(), default=None,

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kernels.program import (BASE_LIT, OP_DRAW, P_BASE, P_SHADE, PROG_SIZE, SHADE_NONE, U_BACK, U_BG, U_FRONT,
-                              U_LINE, UNI_SIZE)
+from .kernels.program import (BASE_LIT, OP_DRAW, P_BASE, P_SHADE, PROG_SIZE, S_COLS, SHADE_NONE, U_BACK, U_BG,
+                              U_FRONT, U_LINE, UNI_SIZE)
 
 
 def _f32(color) -> np.ndarray:
@@ -44,6 +44,10 @@ class Program:
     mat: np.ndarray = field(default_factory=lambda: np.ones((1, 4), dtype=np.float32))       # (k, 4)
     mat_lv: np.ndarray = field(default_factory=lambda: np.zeros((1, 2), dtype=np.int64))     # (k, 2)
     face_mat: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int32))        # (m,) or (1,)
+    # shadow maps and the transparent casters' lists (see surfcli.shadows), one info row per map
+    shadow_maps: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.float32))
+    shadow_index: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+    shadow_info: np.ndarray = field(default_factory=lambda: np.zeros((1, S_COLS), dtype=np.float64))
 
     def set(self, index: int, value) -> None:
         self.prog[index] = int(value)
@@ -58,7 +62,9 @@ class Program:
         return (c(self.prog, dtype=np.int64), c(self.uni, dtype=np.float64), c(self.lights, dtype=np.float64),
                 c(self.face_f, dtype=np.float32), c(self.face_b, dtype=np.float32), c(self.cmap, dtype=np.float32),
                 c(self.texels, dtype=np.uint8), c(self.levels, dtype=np.int64), c(self.mat, dtype=np.float32),
-                c(self.mat_lv, dtype=np.int64), c(self.face_mat, dtype=np.int32))
+                c(self.mat_lv, dtype=np.int64), c(self.face_mat, dtype=np.int32),
+                c(self.shadow_maps, dtype=np.float32), c(self.shadow_index, dtype=np.int64),
+                c(self.shadow_info, dtype=np.float64))
 
     def reorder_faces(self, order: np.ndarray) -> None:
         """Per-face arrays follow the faces into drawing order (primitive ids count drawn faces)."""
@@ -112,6 +118,7 @@ class Plan:
     threads: int = 1
     extra: int = 0              # bytes already held for the render (textures, colour values)
     depth_pass: bool = False    # Frame.depth needs one more pass at 1 sample per pixel (surfaces; lines at even aa)
+    shadow_maps: tuple = ()     # (texels, planes) of each shadow map's depth pass (see surfcli.shadows)
 
     @property
     def planes(self) -> int:
@@ -146,6 +153,13 @@ class Plan:
         # lines keep the depth of each pixel's centre sample (odd aa) from their whole-frame buffers
         centre = pixels * 4 if self.target == "frame" and self.aa % 2 == 1 else 0
         main = samples + geometry + line_bytes + image + centre + self.extra
+        if self.shadow_maps:
+            # the maps are held through the render; each is drawn with whole-map buffers
+            # (depth, primitive id, varyings) and the mesh's screen positions, one at a time
+            held = sum(4 * t for t, _ in self.shadow_maps)
+            drawing = max(t * (8 + 4 * k) for t, k in self.shadow_maps) + self.n_vertices * 33 + self.n_faces * 41
+            main += held
+            main = max(main, held + drawing)
         # Frame.depth's pass, while the image is held: depth and primitive id, and the eye depth
         depth = pixels * (8 + 4) + image if self.depth_pass else 0
         return max(main, depth)

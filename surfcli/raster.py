@@ -149,7 +149,7 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
               cull: str = "none", depth_test: bool = True, count: bool = False,
               threads: int | None = None, target: RasterResult | None = None,
               workers: Workers | None = None, matrix=None, op: int | None = None,
-              derivatives: int = 0) -> RasterResult:
+              derivatives: int = 0, extra: int = 0) -> RasterResult:
     """Rasterize triangles given in clip space (or mapped to it by `matrix`).
 
     Parameters
@@ -175,6 +175,10 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     derivatives : int
         The first this many varyings also get their screen derivatives per
         sample step, in planes K + 2k (d/dx) and K + 2k + 1 (d/dy).
+    extra : int
+        The last this many varyings are extra planes: they go after the
+        derivative planes (see :func:`surfcli.kernels.fill._fill_tile`), so
+        the others are laid out, and interpolated, as without them.
     count : bool
         Also count the fragments generated at every pixel (before the depth
         test) into ``result.count``: the watertightness check.
@@ -237,8 +241,11 @@ def rasterize(clip, faces, width: int, height: int, varyings=None, varyings_back
     if count and target.count is None:
         target.count = np.zeros((height, width), dtype=np.int32)
 
+    extra = int(extra)
+    if not 0 <= extra <= K - derivatives:
+        raise ValueError(f"extra must be 0..{K - derivatives} (the varyings without derivatives), got {extra}")
     stats = _run(kr, clip, matrix, faces, width, height, var_f, var_b, CULL_MODES[cull],
-                 int(op), count, target, workers or Workers(threads), nd=derivatives)
+                 int(op), count, target, workers or Workers(threads), nd=derivatives, kx=extra)
     for key, value in stats.items():
         target.stats[key] = target.stats.get(key, 0) + value
     return target
@@ -250,7 +257,7 @@ def _guard_band(W: int, H: int) -> tuple[float, float]:
 
 
 def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers,
-         tile_w=None, tile_h=None, draw=None, nd=0):
+         tile_w=None, tile_h=None, draw=None, nd=0, kx=0):
     """Project, set up, clip, bin and fill: into target's whole-frame buffers, or (with draw:
     the program, aa and out of :func:`rasterize_resolved`) one tile at a time,
     each shaded and resolved as soon as it is drawn."""
@@ -356,7 +363,7 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
             mrow = np.empty(W, dtype=np.float32)
             wrow = np.empty(W, dtype=np.float64)
             return kr._fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f,
-                                  var_b, nd, target.depth, target.prim, target.planes, cnt, op, bool(count),
+                                  var_b, nd, kx, target.depth, target.prim, target.planes, cnt, op, bool(count),
                                   scratch, mrow, wrow)
         mrow = np.empty(tile_w, dtype=np.float32)
         wrow = np.empty(tile_w, dtype=np.float64)

@@ -92,6 +92,10 @@ class RenderSettings:
     texture: object = None                            # None: the file's; "none": off; a surfcli.texture.Texture
     texture_filter: str = "trilinear"                 # nearest | bilinear | trilinear
     texture_wrap: str = "repeat"                      # repeat | clamp
+    shadows: bool = False                             # directional, point and parallel-point lights cast shadows
+    shadow_softness: float = 0.0                      # degrees: the lights' angular radius (0: hard shadows)
+    floor: bool = False                               # a ground plane under the object (surfcli.shadows)
+    floor_color: tuple | None = None                  # None: surfcli.shadows.DEFAULT_FLOOR_COLOR
 
     def specular_ks(self) -> float:
         if self.shade == "none":
@@ -219,7 +223,23 @@ def _base_colors(mesh: Mesh, settings: RenderSettings):
         back = mesh.back_colors[:, :3].astype(np.float64) / 255.0
     else:
         back = front
+    floor = mesh.extras.get("floor")
+    if floor is not None:
+        # the floor's vertices (the last ones) in the floor's colour
+        nv = floor[1]
+        fc = rgb(settings.floor_color if settings.floor_color is not None else _floor_default())
+        sides = []
+        for c in (front, back):
+            c = np.array(np.broadcast_to(c, (mesh.n_vertices, 3)), dtype=np.float64)
+            c[mesh.n_vertices - nv:] = fc
+            sides.append(c)
+        front, back = sides if back is not front else (sides[0], sides[0])
     return front, back
+
+
+def _floor_default():
+    from .shadows import DEFAULT_FLOOR_COLOR
+    return DEFAULT_FLOOR_COLOR
 
 
 def prelit_sides(mesh: Mesh, settings: RenderSettings) -> tuple[bool, bool]:
@@ -288,6 +308,10 @@ def validate_settings(settings: RenderSettings) -> None:
         raise ValueError(f"specular must be between 0 and 1, got {ks!r}")
     if not (math.isfinite(settings.shininess) and 1 <= settings.shininess <= MAX_SHININESS):
         raise ValueError(f"shininess must be between 1 and {MAX_SHININESS:g}, got {settings.shininess!r}")
+    from .shadows import MAX_SOFTNESS
+    soft = settings.shadow_softness
+    if not (isinstance(soft, (int, float)) and math.isfinite(soft) and 0 <= soft <= MAX_SOFTNESS):
+        raise ValueError(f"shadow softness must be between 0 and {MAX_SOFTNESS:g} degrees, got {soft!r}")
     from .kernels.program import FILTERS, WRAPS
     if settings.texture_filter not in FILTERS:
         raise ValueError(f"texture filter must be one of {', '.join(FILTERS)}, got {settings.texture_filter!r}")
@@ -325,6 +349,8 @@ class Look:
     vertex_colors: np.ndarray | None = None  # Gouraud's lit colours (n, 3), for --mesh-out
     back_vertex_colors: np.ndarray | None = None
     extra_bytes: int = 0                     # textures and tables held for the render
+    extra: int = 0                           # the last varyings are extra planes (the shadow lookup's)
+    shadow_seconds: float = 0.0              # the shadow maps' passes (part of the "shade" timing)
     base: str = ""                           # const, vertex, map or texture (see _base_kind)
 
     @property
@@ -361,9 +387,14 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     if lines:
         points, segments = line_geometry(mesh, settings.style)
 
+    floor_extra = (FLOOR_VERTICES, FLOOR_FACES) if settings.floor else (0, 0)
+    shadow_maps = ()
+
     def plan_for(planes: int, extra: int = 0):
-        return make_plan(settings, mesh.n_vertices, mesh.n_faces, planes,
+        plan = make_plan(settings, mesh.n_vertices + floor_extra[0], mesh.n_faces + floor_extra[1], planes,
                          0 if points is None else len(points), 0 if segments is None else len(segments), extra)
+        plan.shadow_maps = shadow_maps
+        return plan
 
     check_budget(plan_for(max_planes(settings)), settings)
 
@@ -373,6 +404,17 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     if camera is None:
         camera = frame(mesh.vertices, width, height, settings.azimuth, settings.elevation, settings.fov,
                        settings.ortho, settings.zoom, used=used)
+    n_floor = 0
+    if settings.floor:
+        from .shadows import add_floor
+        mesh, n_floor, nv_floor = add_floor(mesh, used, sphere, settings.floor_color or _floor_default())
+        used = np.concatenate([used, np.zeros(nv_floor, dtype=np.uint8)])
+        if settings.camera is None:
+            camera = _fit_depth(camera, mesh.vertices)     # the framing is the object's; the depth range the floor's too
+    if settings.shadows and surface and settings.shade != "none":
+        from .shadows import planned_maps
+        shadow_maps = planned_maps(settings, _lights(settings, camera, sphere))
+        check_budget(plan_for(max_planes(settings)), settings)
     with Workers(settings.threads) as workers:
         t = time.perf_counter()
         if surface:
@@ -382,12 +424,16 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             fill = rgb(settings.background if settings.fill is None else settings.fill)
             look = Look(constant_program(fill, fill, rgb(settings.background), rgb(settings.line_color)))
         timings["shade"] = time.perf_counter() - t
+        if look.shadow_seconds:
+            timings["shadows"] = look.shadow_seconds
         plan = plan_for(look.planes if polygons else 0, look.extra_bytes)
         check_budget(plan, settings)
 
         t = time.perf_counter()
         # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
         order = draw_order(mesh, camera, settings.hidden)
+        if order is not None and n_floor:
+            order = np.concatenate([np.arange(n_floor), order[order >= n_floor]])     # the floor first
         draw_faces = mesh.faces
         if order is not None:
             draw_faces = np.ascontiguousarray(mesh.faces[order])
@@ -417,6 +463,43 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
                  _depth_ndc=depth_ndc)
 
 
+FLOOR_VERTICES = 17 * 17           # surfcli.shadows.add_floor's grid
+FLOOR_FACES = 2 * 16 * 16
+
+
+def _fit_depth(camera: Camera, points: np.ndarray) -> Camera:
+    """The camera with its near and far planes moved out to take in every finite point (the floor),
+    its window unchanged (a perspective near plane no nearer than 1/20 of the object's)."""
+    p = camera.projection.copy()
+    v = camera.view
+    pts = points[np.isfinite(points).all(axis=1)]
+    d = -(pts @ v[2, :3] + v[2, 3])
+    dmin, dmax = float(d.min()), float(d.max())
+    perspective = abs(p[3, 2]) > abs(p[3, 3])
+    if perspective:
+        sc = -p[3, 2]
+        a, b = p[2, 2] / sc, p[2, 3] / sc
+        near, far = b / (a - 1.0), b / (a + 1.0)
+    else:
+        sc = p[3, 3]
+        a, b = p[2, 2] / sc, p[2, 3] / sc
+        span = -2.0 / a
+        near = (-b * span - span) / 2.0
+        far = near + span
+    pad = 0.02 * (dmax - dmin)
+    new_near = min(near, dmin - pad)
+    new_far = max(far, dmax + pad)
+    if perspective:
+        new_near = max(new_near, 0.05 * near)
+        p[2, 2] = sc * (-(new_far + new_near) / (new_far - new_near))
+        p[2, 3] = sc * (-2.0 * new_far * new_near / (new_far - new_near))
+    else:
+        p[2, 2] = sc * (-2.0 / (new_far - new_near))
+        p[2, 3] = sc * (-(new_far + new_near) / (new_far - new_near))
+    from dataclasses import replace
+    return replace(camera, projection=p)
+
+
 def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: int, n_points: int = 0,
               n_segments: int = 0, extra: int = 0):
     """The passes of a render with these settings (:class:`surfcli.pipeline.Plan`): the surface or the
@@ -443,11 +526,16 @@ def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: i
 def max_planes(settings: RenderSettings) -> int:
     """The most varying planes a surface look of these settings can need (for the first budget check)."""
     base = 6 if (settings.colormap is None) else 1      # uv and its derivatives, or a value
+    extra = 0
+    if settings.shadows and settings.shade != "none":
+        from .shading import light_rig
+        casting = sum(1 for x in light_rig(settings.lights, settings.ambient) if x.kind != "ambient")
+        extra = 6 + 6 * casting                       # eye position and normal, each light's own terms
     if settings.shade == "phong":
         return 6 + max(base, 3)
     if settings.shade == "gouraud":
-        return 6 + base
-    return max(base, 3)
+        return 6 + base + extra
+    return max(base, 3) + extra
 
 
 def _eye(camera: Camera) -> tuple[np.ndarray, bool]:
@@ -506,9 +594,31 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
 
     lights = eye = None
     ortho = False
+    shadow = None
     if shade != "none":
         lights = _lights(settings, camera, sphere)
         eye, ortho = _eye(camera)
+        if settings.shadows:
+            shadow, look.shadow_seconds = _shadow_maps(mesh, camera, settings, lights, used, workers)
+    if shadow is not None:
+        prog.shadow_maps, prog.shadow_index, prog.shadow_info = shadow
+        prog.set(K.P_SHADOWS, len(prog.shadow_info))
+        look.extra_bytes += sum(a.nbytes for a in shadow)
+        cast = [int(i) for i in prog.shadow_info[:, K.S_LIGHT]]
+        v = camera.view
+        eye_pos = (mesh.vertices @ v[:3, :3].T + v[:3, 3]).astype(np.float32)
+
+        def own_terms(points, normals, ff, fb, split, prelit=(False, False)):
+            """Each shadowed light's own terms at points (C_l, or D_l [S_l]), both sides, concatenated."""
+            tf, tb = [], []
+            for li in cast:
+                a, b = shade_points(points, normals, [lights[li]], ff, fb, workers, ks, settings.shininess, eye,
+                                    ortho, split=split)
+                if split and ks == 0:
+                    a, b = a[:, :3], b[:, :3]
+                tf.append(np.zeros_like(a) if prelit[0] else a)
+                tb.append(np.zeros_like(b) if prelit[1] else b)
+            return np.concatenate(tf, axis=1), np.concatenate(tb, axis=1)
     nb = sum(p.shape[1] for p in base_planes)
     if shade == "none":
         prog.set(K.P_SHADE, K.SHADE_NONE)
@@ -535,6 +645,9 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             prog.set(K.P_COLOR, 0)
             look.var_f, look.var_b = lit_f, lit_b
             look.vertex_colors, look.back_vertex_colors = lit_f, lit_b
+            if shadow is not None:
+                tf, tb = own_terms(mesh.vertices, normals, front, back, False, prelit_sides(mesh, settings))
+                _vertex_extras(look, prog, 3, 0, eye_pos, normals, camera, tf, tb)
             return look
         prog.set(K.P_LIGHT, nb)
         if ks == 0:
@@ -545,6 +658,9 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         base_planes_b.append(lit_b)
         look.var_f = np.ascontiguousarray(np.concatenate(base_planes, axis=1), dtype=np.float32)
         look.var_b = np.ascontiguousarray(np.concatenate(base_planes_b, axis=1), dtype=np.float32)
+        if shadow is not None:
+            tf, tb = own_terms(mesh.vertices, normals, front, back, True)
+            _vertex_extras(look, prog, look.var_f.shape[1], look.derivatives, eye_pos, normals, camera, tf, tb)
     elif shade == "flat":
         prog.set(K.P_SHADE, K.SHADE_FACE)
         f = mesh.faces
@@ -560,6 +676,20 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             lit = _prelit(mesh, settings, lit, (ff, fb))
             prog.set(K.P_BASE, K.BASE_LIT)
         prog.face_f, prog.face_b = lit
+        if shadow is not None:
+            tf, tb = own_terms(centroids, mesh.face_normals(), ff, fb, per_sample,
+                               (False, False) if per_sample else prelit_sides(mesh, settings))
+            nrm = (mesh.face_normals().astype(np.float64) @ camera.view[:3, :3].T).astype(np.float32)
+            prog.set(K.P_SHADOW_TERMS, lit[0].shape[1] + 3)
+            prog.face_f = np.ascontiguousarray(np.concatenate([lit[0], nrm, tf], axis=1), dtype=np.float32)
+            prog.face_b = np.ascontiguousarray(np.concatenate([lit[1], nrm, tb], axis=1), dtype=np.float32)
+            k0 = sum(p.shape[1] for p in base_planes)
+            lead = (np.concatenate(base_planes, axis=1) if base_planes else np.zeros((n, 0)))
+            look.var_f = np.ascontiguousarray(np.concatenate([lead, eye_pos], axis=1), dtype=np.float32)
+            look.var_b = look.var_f
+            look.extra = 3
+            prog.set(K.P_EXTRA, 3)
+            prog.set(K.P_POS, k0 + 2 * look.derivatives)
         if not per_sample:
             return look
     else:                                                # phong: the model per sample
@@ -595,9 +725,52 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             look.var_f = np.ascontiguousarray(np.concatenate(base_planes, axis=1), dtype=np.float32)
             look.var_b = look.var_f
         if kind == "texture":
-            k = look.var_f.shape[1]
+            k = look.var_f.shape[1] - look.extra
             prog.set(K.P_DUV, k)                         # ds/dx, ds/dy, dt/dx, dt/dy after the varyings
     return look
+
+
+def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, normals, camera, terms_f, terms_b) -> None:
+    """Append the shadow lookup's extra planes to Gouraud's varyings (k0 lead planes, nd of them with
+    derivatives): the eye-space position and normal, then each shadowed light's own terms."""
+    from .kernels import program as K
+    eye_nrm = (np.asarray(normals, dtype=np.float64) @ camera.view[:3, :3].T).astype(np.float32)
+    common = [eye_pos, eye_nrm]
+    look.var_f = np.ascontiguousarray(np.concatenate([look.var_f] + common + [terms_f], axis=1), dtype=np.float32)
+    look.var_b = np.ascontiguousarray(np.concatenate([look.var_b] + common + [terms_b], axis=1), dtype=np.float32)
+    look.extra = 6 + terms_f.shape[1]
+    base = k0 + 2 * nd
+    prog.set(K.P_EXTRA, look.extra)
+    prog.set(K.P_POS, base)
+    prog.set(K.P_NORMAL, base + 3)
+    prog.set(K.P_SHADOW_TERMS, base + 6)
+
+
+def _face_alpha(mesh: Mesh, settings: RenderSettings):
+    """(m,) float32 opacity per face (1: opaque), or None when every face is opaque: --opacity for the
+    object (the floor stays opaque), or a per-face array a source left in mesh.extras["face_alpha"]."""
+    alpha = mesh.extras.get("face_alpha")
+    floor = mesh.extras.get("floor")
+    nf = floor[0] if floor else 0
+    opacity = getattr(settings, "opacity", None)
+    if alpha is None and opacity is None:
+        return None
+    out = np.ones(mesh.n_faces, dtype=np.float32)
+    if alpha is not None:
+        out[nf:] = np.asarray(alpha, dtype=np.float32).reshape(-1)[:mesh.n_faces - nf]
+    if opacity is not None:
+        out[nf:] *= np.float32(opacity)
+    return out
+
+
+def _shadow_maps(mesh: Mesh, camera: Camera, settings: RenderSettings, lights, used, workers):
+    """The shadow program arrays of the casting lights (see surfcli.shadows.build), or None."""
+    from .shadows import build
+    t = time.perf_counter()
+    _, scene_radius = bounding_sphere(mesh.vertices)
+    out = build(mesh.vertices, mesh.faces, used, _face_alpha(mesh, settings), lights, camera.view, scene_radius,
+                settings.image_size(), settings.shadow_softness, workers=workers, threads=settings.threads)
+    return out, time.perf_counter() - t
 
 
 def _rows(color: np.ndarray, n: int) -> np.ndarray:
@@ -775,7 +948,8 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
                                       varyings=look.var_f if shaded else None,
                                       varyings_back=(None if look.var_b is look.var_f else look.var_b) if shaded else None,
                                       cull=settings.cull, op=op, threads=settings.threads, workers=pool, matrix=mvp,
-                                      derivatives=look.derivatives if shaded else 0)
+                                      derivatives=look.derivatives if shaded else 0,
+                                      extra=look.extra if shaded else 0)
         else:
             target = raster.new_target(Ws, Hs, look.planes if shaded else 0)
         lbuf = np.full((Hs, Ws), -1.0, dtype=np.float32)

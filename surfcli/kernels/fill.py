@@ -27,7 +27,7 @@ import numpy as np
 
 from . import kernel
 from .atomic import _fetch_add
-from .program import BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_DEPTH, OP_TEST, P_BASE, P_FILTER, U_BG
+from .program import BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_DEPTH, OP_TEST, P_BASE, P_EXTRA, P_FILTER, U_BG
 from .raster import HALF, SUBPIXEL
 from .shade import _shade_resolve, _to_byte
 
@@ -348,7 +348,7 @@ def _lod_needed(iw0, iw1, iw2, s0, s1, s2, t0, t1, t2, s_di, s_dj, t_di, t_dj, w
 
 
 @kernel
-def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod,
+def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, kx, face_mat, mat_lod,
                depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
     """Fill triangles bins[lo:hi] into sample rows [row0, row1) and columns [col0, col1).
 
@@ -364,8 +364,15 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
     magnified everywhere gets no derivatives, only NaN in the first derivative
     plane (which a texture's level of detail reads as magnified: the same
     sampling the derivatives would have chosen).  mat_lod = inf: always written.
+
+    The last kx varyings are *extra* planes (the shadow lookup's): they go after the
+    derivative planes (plane K0 + 2 nd + e for extra e, K0 = K - kx) and are interpolated
+    by the general arithmetic, while the first K0 take exactly the path they would take
+    without them (so adding extra planes changes no bit of the others).
     """
-    K = var_f.shape[1]
+    K = var_f.shape[1] - kx
+    KA = var_f.shape[1]
+    XB = 2 * nd                           # extra varying k (K <= k < KA) is plane k + XB
     test = op != OP_ALWAYS
     wdepth = op != OP_TEST
     wcolor = op != OP_DEPTH
@@ -490,7 +497,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     if not wcolor:
                         continue
                     prim[jl, i] = pid
-                    if K > 0:
+                    if KA > 0:
                         q0 = l0 * iw0
                         q1 = l1 * iw1
                         q2 = l2 * iw2
@@ -498,6 +505,9 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                         for k in range(K):
                             vbuf[k, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
                                                          + q2 * var[v2, k]) * rs)
+                        for k in range(K, KA):
+                            vbuf[k + XB, jl, i] = np.float32((q0 * var[v0, k] + q1 * var[v1, k]
+                                                              + q2 * var[v2, k]) * rs)
                         for k in range(0 if mark else nd):
                             a = np.float64(vbuf[k, jl, i])
                             vbuf[K + 2 * k, jl, i] = np.float32((a_di[k] - a * w_di) * rs)
@@ -524,11 +534,11 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
         w_base = 0.0
         w_di = 0.0
         w_dj = 0.0
-        if K > 0:
+        if KA > 0:
             w_base = iw0 * l0 + iw1 * l1 + iw2 * l2
             w_di = iw0 * fa0 + iw1 * fa1 + iw2 * fa2
             w_dj = iw0 * fb0 + iw1 * fb1 + iw2 * fb2
-            for k in range(K):
+            for k in range(KA):
                 q0 = var[v0, k] * iw0
                 q1 = var[v1, k] * iw1
                 q2 = var[v2, k] * iw2
@@ -582,7 +592,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
             if tlo <= thi:
                 zr = z_base + dj * z_dj
                 wr = w_base + dj * w_dj
-                for k in range(K):
+                for k in range(KA):
                     a_row[k] = a_base[k] + dj * a_dj[k]
                 jl = j - oy
                 # a span [i0, i1) known to be covered: branch-free loops
@@ -637,6 +647,17 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                             for i in range(i0, i1):
                                 if mrow[i] != 0.0:
                                     vbuf[K, jl, i] = np.nan
+                if KA > K and wcolor:
+                    # the extra planes where this triangle was drawn (its id is there now:
+                    # no other triangle, nor piece of this one, drew the sample in this row)
+                    wc = wr - lbx0 * w_di
+                    prow = prim[jl]
+                    for i in range(i0, i1):
+                        if prow[i] != pid:
+                            continue
+                        wi = 1.0 / (wc + i * w_di)
+                        for k in range(K, KA):
+                            vbuf[k + XB, jl, i] = np.float32((a_row[k] - lbx0 * a_di[k] + i * a_di[k]) * wi)
             e0r += B0 * SUBPIXEL
             e1r += B1 * SUBPIXEL
             e2r += B2 * SUBPIXEL
@@ -644,7 +665,7 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
 
 
 @kernel
-def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
+def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd, kx,
                 depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow):
     """Fill screen tiles of the queue tiles (k,) i4 into whole-frame buffers, taking the next
     tile with cursor[0] (i8, shared by every thread filling this queue) until none is left.
@@ -667,7 +688,7 @@ def _fill_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         row0 = (tile // n_tx) * tile_h
         col0 = (tile % n_tx) * tile_w
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, min(H, row0 + tile_h), col0,
-                            min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, one_mat, all_lod,
+                            min(W, col0 + tile_w), 0, 0, bins, tri, sv, var_f, var_b, nd, kx, one_mat, all_lod,
                             depth, prim, vbuf, cnt, op, do_count, scratch, mrow, wrow)
     return frags
 
@@ -690,7 +711,7 @@ def _lod_sizes(prog, levels, mat_lv):
 def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
                 depth, prim, vbuf, op, scratch, mrow, wrow,
                 prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                aa, out):
+                shadow_maps, shadow_index, shadow_info, aa, out):
     """Fill and shade the tiles of the queue tiles (taken with cursor as in :func:`_fill_tiles`), one
     tile's buffers at a time.
 
@@ -713,6 +734,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     bg1 = _to_byte(uni[U_BG + 1])
     bg2 = _to_byte(uni[U_BG + 2])
     mat_lod = _lod_sizes(prog, levels, mat_lv)
+    kx = prog[P_EXTRA]
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -741,10 +763,11 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
                 drow[il] = np.inf
                 prow[il] = -1
         frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
-                            bins, tri, sv, var_f, var_b, nd, face_mat, mat_lod, depth, prim, vbuf, no_count, op,
+                            bins, tri, sv, var_f, var_b, nd, kx, face_mat, mat_lod, depth, prim, vbuf, no_count, op,
                             False, scratch, mrow, wrow)
         ny = (row1 - row0) // aa
         nx = (col1 - col0) // aa
         _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
-                       mat_lv, face_mat, aa, out, row0 // aa, col0 // aa, ny, nx, 0, 0)
+                       mat_lv, face_mat, shadow_maps, shadow_index, shadow_info, aa, out, row0 // aa, col0 // aa,
+                       ny, nx, 0, 0)
     return frags

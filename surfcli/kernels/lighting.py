@@ -37,10 +37,11 @@ LIGHT_COLUMNS = 12
 
 
 @kernel
-def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, both):
+def _light_sum(x, y, z, nx, ny, nz, lights, vis, vx, vy, vz, ks, shininess, acc, both):
     """acc[0:3] += D and acc[3:6] += S at point (x, y, z) for the side with unit normal n, and,
     when both, acc[6:9] and acc[9:12] the same for the other side (normal -n), from one pass over
-    the lights; v is the unit eye vector, and S is computed only when ks > 0."""
+    the lights; v is the unit eye vector, and S is computed only when ks > 0.  vis (L,): the
+    fraction of each light that reaches the point (its shadow; 1: all of it, which changes no bit)."""
     for li in range(lights.shape[0]):
         kind = int(lights[li, 0])
         i0 = lights[li, 1]
@@ -96,7 +97,7 @@ def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, both
             sign = -1.0
         else:
             continue
-        f = sign * s
+        f = sign * s * vis[li]
         acc[at] += f * cr
         acc[at + 1] += f * cg
         acc[at + 2] += f * cb
@@ -108,7 +109,7 @@ def _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, both
             if hn > 0.0:
                 c = sign * (nx * hx + ny * hy + nz * hz) / hn
                 if c > 0.0:
-                    g = intensity * ks * c ** shininess
+                    g = intensity * ks * c ** shininess * vis[li]
                     acc[at + 3] += g * cr
                     acc[at + 4] += g * cg
                     acc[at + 5] += g * cb
@@ -127,6 +128,7 @@ def _shade(points, normals, lights, base_f, base_b, out_f, out_b, lo, hi, ks, sh
     nb_f = base_f.shape[0]
     nb_b = base_b.shape[0]
     acc = np.zeros(12)
+    vis = np.ones(lights.shape[0])
     for v in range(lo, hi):
         x = points[v, 0]
         y = points[v, 1]
@@ -153,7 +155,7 @@ def _shade(points, normals, lights, base_f, base_b, out_f, out_b, lo, hi, ks, sh
                     vz /= vn
         for k in range(12):
             acc[k] = 0.0
-        _light_sum(x, y, z, nx, ny, nz, lights, vx, vy, vz, ks, shininess, acc, True)
+        _light_sum(x, y, z, nx, ny, nz, lights, vis, vx, vy, vz, ks, shininess, acc, True)
         if split:
             for k in range(6):
                 out_f[v, k] = min(max(acc[k], 0.0), 1.0)

@@ -35,7 +35,7 @@ U8M = "uint8[:, ::1]"
 #: the arguments that carry a shading program (see surfcli.kernels.program)
 PROGRAM = (("prog", I64V), ("uni", F64V), ("lights", F64M), ("face_f", F32M), ("face_b", F32M),
            ("cmap", F32M), ("texels", U8M), ("levels", I64M), ("mat", F32M), ("mat_lv", I64M),
-           ("face_mat", I32V))
+           ("face_mat", I32V), ("shadow_maps", F32V), ("shadow_index", I64V), ("shadow_info", F64M))
 
 #: kernel name -> (source module, return type, ((parameter, type), ...))
 KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
@@ -86,7 +86,7 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
     "_fill_tiles": ("fill", "int64", (
         ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
         ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
-        ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("cnt", I32M), ("op", I8),
+        ("nd", I8), ("kx", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("cnt", I32M), ("op", I8),
         ("do_count", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V))),
     "_draw_tiles": ("fill", "int64", (
         ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
@@ -94,6 +94,10 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("op", I8),
         ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
         ("aa", I8), ("out", U8C))),
+    "_layer_count": ("shadow", "void", (
+        ("pts", F64M), ("faces", I32M), ("valid", U8V), ("nu", I8), ("nv", I8), ("persp", B1),
+        ("start", I64V), ("cursor", I64V), ("data", F32V), ("alpha", F32V), ("fill", B1))),
+    "_layer_sort": ("shadow", "void", (("start", I64V), ("data", F32V))),
     "_shade_resolve": ("shade", "void", (
         ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M), *PROGRAM,
         ("aa", I8), ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),

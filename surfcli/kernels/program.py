@@ -32,7 +32,13 @@ P_WRAP = 10         # WRAP_*
 P_ORTHO = 11        # 1: the eye vector is (0, 0, 1)
 P_LINES = 12        # 1: the line buffer holds line samples (drawn on top)
 P_FACE = 13         # 1: face tables are indexed by face (else one row per side)
-PROG_SIZE = 14
+# (14-16: transparency)
+P_SHADOWS = 17      # shadow-casting lights (rows of shadow_info; 0: no shadows)
+P_SHADOW_TERMS = 18  # Gouraud: varying plane of the first shadowed light's own terms (3 per light: its
+                    # lit colour C_l, or 6: D_l, S_l); flat: the face tables' column of them
+P_EXTRA = 19        # varying planes after the derivative planes (see surfcli.kernels.fill._fill_tile)
+P_FLOOR = 20        # the first this many drawn faces are the floor (base colour U_FLOOR with a colour map)
+PROG_SIZE = 21
 
 SHADE_NONE = 0      # c0 as it is
 SHADE_VERTEX = 1    # Gouraud: colours (or D and S) interpolated from the vertices
@@ -63,4 +69,35 @@ U_FRONT = 7         # the outer side's constant colour (3)
 U_BACK = 10         # the inner side's (3)
 U_BG = 13           # the background (3)
 U_LINE = 16         # the line colour (3)
-UNI_SIZE = 19
+# (19-21: transparency)
+U_FLOOR = 22        # the floor's colour (3), with P_FLOOR
+UNI_SIZE = 25
+
+# ---- shadow_info columns: one row per shadow-casting light (see surfcli.shadows)
+S_LIGHT = 0         # the light's row in the light table (its index in the lighting loop)
+S_KIND = 1          # SMAP_ORTHO or SMAP_CUBE
+S_NU = 2            # map width, height in texels (a cube map: each face N x N)
+S_NV = 3
+S_OFFSET = 4        # the depth map's first element in shadow_maps (a cube: its six faces in turn)
+S_LISTS = 5         # the transparent casters' list starts in shadow_index (-1: none)
+S_LIST_DATA = 6     # their (depth, transmission) pairs' first element in shadow_maps
+S_TEXEL = 7         # an ortho map's texel in world units; a cube face's texel at distance 1 (2 / (N - 2))
+S_BIAS = 8          # the bias: S_BIAS + S_SLOPE tan(angle to the light) texels, plus S_EPS world units
+S_SLOPE = 9
+S_SOFT = 10         # tan of the light's angular radius (--shadow-softness; 0: hard shadows)
+S_EPS = 11
+S_M = 12            # ortho: eye -> map rows (u texels, v texels, depth) 3 x 4; cube: the light's eye position
+S_DIR = 24          # the unit direction toward the light, eye space (ortho)
+S_COLS = 27
+SMAP_ORTHO = 0
+SMAP_CUBE = 1
+
+#: a cube map's faces (eye-space axes): per face its axis F, right R and up U (map u along R, v down U)
+CUBE_FACES = (
+    ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    ((-1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0)),
+    ((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 0.0, 1.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ((0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+)

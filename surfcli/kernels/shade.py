@@ -30,9 +30,10 @@ import numpy as np
 from . import kernel
 from .lighting import _light_sum
 from .program import (BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV,
-                      P_FILTER, P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_UV, P_VALUE, P_WRAP,
-                      SHADE_FACE, SHADE_NONE, SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FRONT, U_KS,
-                      U_LINE, U_NAN, U_SHININESS)
+                      P_FILTER, P_FLOOR, P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_SHADOW_TERMS,
+                      P_SHADOWS, P_UV, P_VALUE, P_WRAP, S_LIGHT, SHADE_FACE, SHADE_NONE, SHADE_PIXEL, SHADE_VERTEX, U_BACK,
+                      U_BG, U_CLIM, U_FLOOR, U_FRONT, U_KS, U_LINE, U_NAN, U_SHININESS)
+from .shadow import _shadow_pass
 from .texture import _texture_pass
 
 FAST_GENERAL = 0
@@ -53,6 +54,7 @@ def _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf):
     lo = uni[U_CLIM]
     hi = uni[U_CLIM + 1]
     scale = 1.0 / (hi - lo) if hi > lo else 0.0
+    n_floor = prog[P_FLOOR]
     for j in range(hs):
         sj = r0 + j
         for i in range(ws):
@@ -60,7 +62,11 @@ def _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf):
             p = prim[sj, si]
             if p < 0:
                 continue
-            if base == BASE_VERTEX:
+            if (p >> 1) < n_floor and base == BASE_MAP:
+                r = np.float32(uni[U_FLOOR])
+                g = np.float32(uni[U_FLOOR + 1])
+                b = np.float32(uni[U_FLOOR + 2])
+            elif base == BASE_VERTEX:
                 r = vbuf[kc, sj, si]
                 g = vbuf[kc + 1, sj, si]
                 b = vbuf[kc + 2, sj, si]
@@ -90,13 +96,31 @@ def _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf):
 
 
 @kernel
-def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, cbuf, acc):
+def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_maps, shadow_index, shadow_info,
+                r0, c0, hs, ws, cbuf, acc):
     """cbuf = clamp(D * cbuf + S) for each drawn sample: D and S interpolated (Gouraud; D alone
     when KS = 0, S being 0), per face (flat), or the model evaluated from the interpolated
-    normal (Phong).  acc (12,) f8."""
+    normal (Phong).  acc (12,) f8.
+
+    With shadows (prog[P_SHADOWS] lights, see :mod:`surfcli.kernels.shadow`), each shadowed
+    light's share of D and S is dropped where it does not reach the sample: Phong weighs the
+    light's terms by its visibility v inside the sum; Gouraud and flat subtract (1 - v) times
+    the light's own terms (its lit colour C_l for a finished colour, which is then read here
+    from the planes P_COLOR or the face tables, or its D_l and S_l), carried from the
+    vertices or faces (at P_SHADOW_TERMS).  Where every v is 1 nothing changes, bit for bit.
+    """
     shade = prog[P_SHADE]
     if shade == SHADE_NONE:
         return
+    ns = prog[P_SHADOWS]
+    if ns > 0:
+        sbuf = np.empty((ns, hs, ws), dtype=np.float32)
+        _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
+                     sbuf)
+        _shadowed_light(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_info, r0, c0, hs, ws, cbuf, acc,
+                        sbuf)
+        return
+    vis = np.ones(lights.shape[0])
     kl = prog[P_LIGHT]
     kn = prog[P_NORMAL]
     kx = prog[P_POS]
@@ -163,7 +187,96 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
                     vz = -z * rr
                 for c in range(6):
                     acc[c] = 0.0
-                _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vx, vy, vz, ks, shininess, acc, False)
+                _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vis, vx, vy, vz, ks, shininess, acc, False)
+            cbuf[0, j, i] = min(max(acc[0] * cbuf[0, j, i] + acc[3], 0.0), 1.0)
+            cbuf[1, j, i] = min(max(acc[1] * cbuf[1, j, i] + acc[4], 0.0), 1.0)
+            cbuf[2, j, i] = min(max(acc[2] * cbuf[2, j, i] + acc[5], 0.0), 1.0)
+
+
+@kernel
+def _shadowed_light(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_info, r0, c0, hs, ws, cbuf, acc, sbuf):
+    """:func:`_light_pass` with shadows: sbuf (ns, hs, ws) f4 holds each shadowed light's visibility."""
+    shade = prog[P_SHADE]
+    ns = prog[P_SHADOWS]
+    lit = prog[P_BASE] == BASE_LIT
+    kl = prog[P_LIGHT]
+    kc = prog[P_COLOR]
+    kn = prog[P_NORMAL]
+    kx = prog[P_POS]
+    kt = prog[P_SHADOW_TERMS]
+    ortho = prog[P_ORTHO] == 1
+    ks = uni[U_KS]
+    spec = ks != 0.0
+    shininess = uni[U_SHININESS]
+    vis = np.ones(lights.shape[0])
+    # a light's own terms: 3 (its lit colour, or D_l alone without specular) or 6 (D_l, S_l)
+    step = 3 if (lit or not spec) else 6
+    for j in range(hs):
+        sj = r0 + j
+        for i in range(ws):
+            si = c0 + i
+            p = prim[sj, si]
+            if p < 0:
+                continue
+            if shade == SHADE_PIXEL:
+                for k in range(ns):
+                    vis[int(shadow_info[k, S_LIGHT])] = np.float64(sbuf[k, j, i])
+                nx = np.float64(vbuf[kn, sj, si])
+                ny = np.float64(vbuf[kn + 1, sj, si])
+                nz = np.float64(vbuf[kn + 2, sj, si])
+                nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+                if nn > 0.0:
+                    nn = 1.0 / nn
+                if (p & 1) == 1:
+                    nn = -nn
+                x = np.float64(vbuf[kx, sj, si])
+                y = np.float64(vbuf[kx + 1, sj, si])
+                z = np.float64(vbuf[kx + 2, sj, si])
+                if ortho:
+                    vx = 0.0
+                    vy = 0.0
+                    vz = 1.0
+                else:
+                    rr = math.sqrt(x * x + y * y + z * z)
+                    rr = 1.0 / rr if rr > 0.0 else 0.0
+                    vx = -x * rr
+                    vy = -y * rr
+                    vz = -z * rr
+                for c in range(6):
+                    acc[c] = 0.0
+                _light_sum(x, y, z, nx * nn, ny * nn, nz * nn, lights, vis, vx, vy, vz, ks, shininess, acc, False)
+            else:
+                # the totals, then minus (1 - v) times each shadowed light's own terms
+                n_own = 3 if lit else 6
+                if shade == SHADE_VERTEX:
+                    at = kc if lit else kl
+                    for c in range(3):
+                        acc[c] = np.float64(vbuf[at + c, sj, si])
+                    for c in range(3, n_own):
+                        acc[c] = np.float64(vbuf[kl + c, sj, si]) if spec else 0.0
+                    for k in range(ns):
+                        w = 1.0 - np.float64(sbuf[k, j, i])
+                        if w != 0.0:
+                            for c in range(step):
+                                acc[c] -= w * np.float64(vbuf[kt + k * step + c, sj, si])
+                else:
+                    f = p >> 1
+                    back = (p & 1) == 1
+                    for c in range(n_own):
+                        acc[c] = np.float64(face_b[f, c]) if back else np.float64(face_f[f, c])
+                    for k in range(ns):
+                        w = 1.0 - np.float64(sbuf[k, j, i])
+                        if w != 0.0:
+                            for c in range(step):
+                                col = kt + k * step + c
+                                acc[c] -= w * (np.float64(face_b[f, col]) if back else np.float64(face_f[f, col]))
+                for c in range(n_own):
+                    acc[c] = max(acc[c], 0.0)
+                if lit:
+                    cbuf[0, j, i] = acc[0]
+                    cbuf[1, j, i] = acc[1]
+                    cbuf[2, j, i] = acc[2]
+                    continue
             cbuf[0, j, i] = min(max(acc[0] * cbuf[0, j, i] + acc[3], 0.0), 1.0)
             cbuf[1, j, i] = min(max(acc[1] * cbuf[1, j, i] + acc[4], 0.0), 1.0)
             cbuf[2, j, i] = min(max(acc[2] * cbuf[2, j, i] + acc[5], 0.0), 1.0)
@@ -172,6 +285,8 @@ def _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, c
 @kernel
 def _fast_mode(prog):
     """Which finished colour the program's samples hold (FAST_*), or FAST_GENERAL."""
+    if prog[P_SHADOWS] > 0 and prog[P_SHADE] != SHADE_NONE:
+        return FAST_GENERAL
     if prog[P_BASE] != BASE_LIT:
         return FAST_GENERAL
     if prog[P_SHADE] == SHADE_VERTEX:
@@ -237,7 +352,7 @@ BAND = 16          # output rows shaded at a time (the general program's colour 
 
 @kernel
 def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                   face_mat, aa, out, oy, ox, ny, nx, sy0, sx0):
+                   face_mat, shadow_maps, shadow_index, shadow_info, aa, out, oy, ox, ny, nx, sy0, sx0):
     """Write out[oy:oy+ny, ox:ox+nx] ((H, W, 3) u1): each pixel the mean of its aa x aa samples' colours.
 
     Output pixel (oy + j, ox + i) averages samples (sy0 + j aa + dj, sx0 + i aa + di),
@@ -248,7 +363,8 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
     space), face_f / face_b (F, 3 or 6) f4 per-face tables of each side,
     cmap (256, 3) f4, texels (N, 4) u1, levels (V, 3) i8, mat (k, 4) f4
     material colours, mat_lv (k, 2) i8 each material's (first level, count),
-    face_mat (m,) i4 each face's material.
+    face_mat (m,) i4 each face's material; shadow_maps (f4), shadow_index (i8) and
+    shadow_info (ns, S_COLS) f8 the shadow maps (see :mod:`surfcli.kernels.shadow`).
 
     A general program is evaluated in passes over a band of samples (base
     colour, then light) into a colour buffer, which the resolve then reads.
@@ -277,7 +393,8 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
                               mat, mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
             else:
                 _base_pass(prim, vbuf, prog, uni, cmap, r0, sx0, nb * aa, nx * aa, cbuf)
-            _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, sx0, nb * aa, nx * aa, cbuf, acc)
+            _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_maps, shadow_index, shadow_info,
+                        r0, sx0, nb * aa, nx * aa, cbuf, acc)
         if aa == 1 and not lines:
             _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, sx0, nb, nx, out, oy + b0, ox)
             continue

@@ -1,0 +1,282 @@
+"""Shadow kernels: the visibility of each light at a sample, from shadow maps; the transparent casters' lists.
+
+A shadow map (built by :mod:`surfcli.shadows` with the ordinary fill, one
+depth-only pass per map) holds, per texel, the depth of the nearest opaque
+surface seen from the light, in world units: along the light's direction from
+the map's near plane (an orthographic map, for directional and parallel-point
+lights), or along the face's axis from the lamp (each face of a point light's
+cube map).  Empty texels hold +inf.
+
+:func:`_shadow_pass` computes, for each drawn sample of a band and each
+shadow-casting light (a row of ``shadow_info``, columns ``S_*`` of
+:mod:`surfcli.kernels.program`), the fraction of that light that reaches the
+sample, from the sample's varyings only (its eye-space position and normal),
+never from its screen position, so that any buffer of samples can be shaded.
+
+* The receiver's depth d is compared with the map's after a slope-scaled bias:
+  b = texel (S_BIAS + S_SLOPE tan a) + S_EPS, a the angle between the
+  receiver's normal and the direction to the light (tan a capped at
+  SLOPE_CAP).  A texel lights the receiver when its depth >= d - b.
+* Percentage-closer filtering: the four texels around the receiver's map
+  position, weighted bilinearly.  When all four agree the result is exactly 1
+  or 0 (no rounding), so an unshadowed sample is lit bit for bit as without
+  shadows.
+* Softness (S_SOFT = tan r, r the light's angular radius): the blockers'
+  mean depth z_b is found in a search region, and the filter then covers the
+  penumbra an area light of that radius would cast, (d - z_b) tan r either
+  way (as PCSS does).
+* Transparent casters: each texel has a list of the transparent fragments,
+  nearest first, with the transmission after each (the product of (1 - alpha)
+  of it and those before): a tap's light is multiplied by the transmission of
+  the fragments nearer than d - b.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernel
+from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
+                      S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL,
+                      SHADE_FACE, SMAP_CUBE)
+
+SLOPE_CAP = 200.0          # tan a at most this (a receiver within 0.3 degrees of grazing)
+SEARCH_CAP = 24.0          # the softness's blocker search and filter reach at most this many texels
+_CUBE = np.array(CUBE_FACES, dtype=np.float64)      # (6, 3, 3): each face's axis F, right R and up U
+
+
+@kernel(inline=True)
+def _tap(smaps, off, nu, nv, iu, iv, d, lists, data, sindex):
+    """The light a texel lets through to depth d: 0 behind an opaque surface, else the
+    transmission of the transparent fragments nearer than d; 1 outside the map."""
+    if iu < 0 or iv < 0 or iu >= nu or iv >= nv:
+        return 1.0
+    idx = iv * nu + iu
+    if smaps[off + idx] < d:
+        return 0.0
+    if lists < 0:
+        return 1.0
+    t = 1.0
+    for k in range(sindex[lists + idx], sindex[lists + idx + 1]):
+        if smaps[data + 2 * k] < d:
+            t = np.float64(smaps[data + 2 * k + 1])
+        else:
+            break
+    return t
+
+
+@kernel(inline=True)
+def _pcf(smaps, off, nu, nv, u, v, d, lists, data, sindex):
+    """The bilinear percentage-closer filter of the four texels around map position (u, v)
+    (texel centres at integers + 0.5): exactly 1 or 0 where they agree."""
+    fu = u - 0.5
+    fv = v - 0.5
+    iu = int(math.floor(fu))
+    iv = int(math.floor(fv))
+    wu = fu - iu
+    wv = fv - iv
+    t00 = _tap(smaps, off, nu, nv, iu, iv, d, lists, data, sindex)
+    t10 = _tap(smaps, off, nu, nv, iu + 1, iv, d, lists, data, sindex)
+    t01 = _tap(smaps, off, nu, nv, iu, iv + 1, d, lists, data, sindex)
+    t11 = _tap(smaps, off, nu, nv, iu + 1, iv + 1, d, lists, data, sindex)
+    if t00 == t10 and t00 == t01 and t00 == t11:
+        return t00
+    return (1.0 - wv) * ((1.0 - wu) * t00 + wu * t10) + wv * ((1.0 - wu) * t01 + wu * t11)
+
+
+@kernel(inline=True)
+def _soft(smaps, off, nu, nv, u, v, d, b, slope_b, soft, texel, lists, data, sindex):
+    """Percentage-closer soft shadows at map position (u, v), receiver depth d, bias b (plus
+    slope_b per texel of filter radius): the blockers' mean depth in a search region sets
+    the filter's radius (d - z_b) soft / texel."""
+    reach = min(d * soft / texel, SEARCH_CAP)
+    if reach < 1.0:
+        return _pcf(smaps, off, nu, nv, u, v, d - b, lists, data, sindex)
+    n = 0
+    zsum = 0.0
+    for a in range(-2, 3):
+        for c in range(-2, 3):
+            iu = int(math.floor(u + a * 0.5 * reach))
+            iv = int(math.floor(v + c * 0.5 * reach))
+            if iu < 0 or iv < 0 or iu >= nu or iv >= nv:
+                continue
+            z = np.float64(smaps[off + iv * nu + iu])
+            if z < d - b - slope_b * reach:
+                n += 1
+                zsum += z
+    if n == 0:
+        return 1.0
+    r = min((d - zsum / n) * soft / texel, SEARCH_CAP)
+    if r < 1.0:
+        return _pcf(smaps, off, nu, nv, u, v, d - b, lists, data, sindex)
+    bb = b + slope_b * r
+    total = 0.0
+    for a in range(-2, 3):
+        for c in range(-2, 3):
+            total += _pcf(smaps, off, nu, nv, u + a * 0.5 * r, v + c * 0.5 * r, d - bb, lists, data, sindex)
+    return total * (1.0 / 25.0)
+
+
+@kernel
+def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
+                 sbuf):
+    """sbuf[k, j, i] (f4) = the fraction of shadow-casting light k (row k of shadow_info) that
+    reaches drawn sample (r0 + j, c0 + i), from its eye-space position (planes P_POS) and normal
+    (planes P_NORMAL; flat: the face tables' columns P_SHADOW_TERMS - 3..)."""
+    ns = prog[P_SHADOWS]
+    kx = prog[P_POS]
+    kn = prog[P_NORMAL]
+    flat = prog[P_SHADE] == SHADE_FACE
+    kt = prog[P_SHADOW_TERMS] - 3
+    for j in range(hs):
+        sj = r0 + j
+        for i in range(ws):
+            si = c0 + i
+            p = prim[sj, si]
+            if p < 0:
+                continue
+            x = np.float64(vbuf[kx, sj, si])
+            y = np.float64(vbuf[kx + 1, sj, si])
+            z = np.float64(vbuf[kx + 2, sj, si])
+            if flat:
+                f = p >> 1
+                nx = np.float64(face_f[f, kt])
+                ny = np.float64(face_f[f, kt + 1])
+                nz = np.float64(face_f[f, kt + 2])
+            else:
+                nx = np.float64(vbuf[kn, sj, si])
+                ny = np.float64(vbuf[kn + 1, sj, si])
+                nz = np.float64(vbuf[kn + 2, sj, si])
+            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+            for k in range(ns):
+                nu = int(shadow_info[k, S_NU])
+                nv = int(shadow_info[k, S_NV])
+                off = int(shadow_info[k, S_OFFSET])
+                lists = int(shadow_info[k, S_LISTS])
+                data = int(shadow_info[k, S_LIST_DATA])
+                soft = shadow_info[k, S_SOFT]
+                if int(shadow_info[k, S_KIND]) == SMAP_CUBE:
+                    tx = x - shadow_info[k, S_M]
+                    ty = y - shadow_info[k, S_M + 1]
+                    tz = z - shadow_info[k, S_M + 2]
+                    ax = abs(tx)
+                    ay = abs(ty)
+                    az = abs(tz)
+                    if ax >= ay and ax >= az:
+                        face = 0 if tx > 0.0 else 1
+                    elif ay >= az:
+                        face = 2 if ty > 0.0 else 3
+                    else:
+                        face = 4 if tz > 0.0 else 5
+                    m = tx * _CUBE[face, 0, 0] + ty * _CUBE[face, 0, 1] + tz * _CUBE[face, 0, 2]
+                    if not m > 0.0:
+                        sbuf[k, j, i] = 1.0
+                        continue
+                    half = 0.5 * (nu - 2)
+                    u = (tx * _CUBE[face, 1, 0] + ty * _CUBE[face, 1, 1] + tz * _CUBE[face, 1, 2]) / m * half + 0.5 * nu
+                    v = 0.5 * nu - (tx * _CUBE[face, 2, 0] + ty * _CUBE[face, 2, 1] + tz * _CUBE[face, 2, 2]) / m * half
+                    off += face * nu * nu
+                    if lists >= 0:
+                        lists += face * (nu * nu + 1)
+                    d = m
+                    texel = shadow_info[k, S_TEXEL] * m
+                    rr = math.sqrt(tx * tx + ty * ty + tz * tz)
+                    c = -(nx * tx + ny * ty + nz * tz) / (rr * nn) if rr * nn > 0.0 else 1.0
+                else:
+                    u = shadow_info[k, S_M] * x + shadow_info[k, S_M + 1] * y + shadow_info[k, S_M + 2] * z \
+                        + shadow_info[k, S_M + 3]
+                    v = shadow_info[k, S_M + 4] * x + shadow_info[k, S_M + 5] * y + shadow_info[k, S_M + 6] * z \
+                        + shadow_info[k, S_M + 7]
+                    d = shadow_info[k, S_M + 8] * x + shadow_info[k, S_M + 9] * y + shadow_info[k, S_M + 10] * z \
+                        + shadow_info[k, S_M + 11]
+                    texel = shadow_info[k, S_TEXEL]
+                    c = (nx * shadow_info[k, S_DIR] + ny * shadow_info[k, S_DIR + 1]
+                         + nz * shadow_info[k, S_DIR + 2]) / nn if nn > 0.0 else 1.0
+                c = abs(c)
+                tan_a = math.sqrt(max(1.0 - c * c, 0.0)) / c if c > 1.0 / SLOPE_CAP else SLOPE_CAP
+                b = texel * (shadow_info[k, S_BIAS] + shadow_info[k, S_SLOPE] * tan_a) + shadow_info[k, S_EPS]
+                if soft > 0.0:
+                    vis = _soft(shadow_maps, off, nu, nv, u, v, d, b, texel * tan_a, soft, texel, lists, data,
+                                shadow_index)
+                else:
+                    vis = _pcf(shadow_maps, off, nu, nv, u, v, d - b, lists, data, shadow_index)
+                sbuf[k, j, i] = vis
+
+
+@kernel
+def _layer_count(pts, faces, valid, nu, nv, persp, start, cursor, data, alpha, fill):
+    """The transparent casters' fragment lists of one map, in two calls.
+
+    pts (n, 3) f8: the corners' map positions (u, v in texels) and depths (persp: a
+    cube face's axis depths, interpolated as 1/depth); faces (m, 3) i4, those with
+    valid[f] == 0 skipped.  A texel centre inside a triangle (or on its edges) is a
+    fragment.  fill False: start[idx + 1] += the fragments at texel idx (row-major,
+    nu x nv).  fill True: each fragment's (depth, 1 - alpha[f]) goes to data (f4, two
+    per fragment) at its texel's list, cursor (the lists' next free entries) advancing.
+    """
+    for f in range(faces.shape[0]):
+        if valid[f] == 0:
+            continue
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        ax = pts[a, 0]
+        ay = pts[a, 1]
+        bx = pts[b, 0]
+        by = pts[b, 1]
+        cx = pts[c, 0]
+        cy = pts[c, 1]
+        area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if area == 0.0 or not math.isfinite(area):
+            continue
+        u0 = max(int(math.floor(min(ax, bx, cx) - 0.5)), 0)
+        u1 = min(int(math.ceil(max(ax, bx, cx) - 0.5)), nu - 1)
+        v0 = max(int(math.floor(min(ay, by, cy) - 0.5)), 0)
+        v1 = min(int(math.ceil(max(ay, by, cy) - 0.5)), nv - 1)
+        inv = 1.0 / area
+        for iv in range(v0, v1 + 1):
+            py = iv + 0.5
+            for iu in range(u0, u1 + 1):
+                px = iu + 0.5
+                l0 = ((bx - px) * (cy - py) - (by - py) * (cx - px)) * inv
+                l1 = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) * inv
+                l2 = 1.0 - l0 - l1
+                if l0 < 0.0 or l1 < 0.0 or l2 < 0.0:
+                    continue
+                idx = iv * nu + iu
+                if not fill:
+                    start[idx + 1] += 1
+                    continue
+                if persp:
+                    depth = 1.0 / (l0 / pts[a, 2] + l1 / pts[b, 2] + l2 / pts[c, 2])
+                else:
+                    depth = l0 * pts[a, 2] + l1 * pts[b, 2] + l2 * pts[c, 2]
+                q = cursor[idx]
+                cursor[idx] = q + 1
+                data[2 * q] = np.float32(depth)
+                data[2 * q + 1] = np.float32(1.0) - alpha[f]
+
+
+@kernel
+def _layer_sort(start, data):
+    """Sort each list by depth (insertion sort: lists are short) and turn each entry's
+    (1 - alpha) into the transmission after it (the product over the list so far)."""
+    for t in range(start.shape[0] - 1):
+        lo = start[t]
+        hi = start[t + 1]
+        for k in range(lo + 1, hi):
+            dk = data[2 * k]
+            ak = data[2 * k + 1]
+            q = k - 1
+            while q >= lo and data[2 * q] > dk:
+                data[2 * q + 2] = data[2 * q]
+                data[2 * q + 3] = data[2 * q + 1]
+                q -= 1
+            data[2 * q + 2] = dk
+            data[2 * q + 3] = ak
+        tr = 1.0
+        for k in range(lo, hi):
+            tr *= np.float64(data[2 * k + 1])
+            data[2 * k + 1] = np.float32(tr)

@@ -1,0 +1,298 @@
+"""Shadows and the floor: the shadow maps' passes before the main render, and the ground plane.
+
+``--shadows`` casts shadows from every directional, point and parallel-point
+light (ambient light casts none).  Each such light gets its own depth-only
+passes before the main render, with the ordinary fill (:func:`surfcli.raster.rasterize`):
+
+* directional and parallel-point lights: one orthographic map, looking along
+  the light's direction, fitted to the object's footprint seen from the light
+  (nothing outside it can shadow anything: the floor casts no shadow on
+  itself), with a texel of 1 / :func:`map_size` of the footprint's longer side;
+* point lights: a cube map, six 90-degree perspective faces around the lamp
+  (each with a one-texel margin, so that every filter tap of a receiver stays
+  on its face), storing the depth along the face's axis.
+
+The maps hold world-unit depths (see :mod:`surfcli.kernels.shadow` for the
+lookup, its slope-scaled bias and percentage-closer filter).  Faces with an
+opacity below 1 (``face_alpha``) are left out of the depth maps and drawn
+instead into per-texel lists of (depth, transmission), so that each
+transparent surface a ray crosses lets (1 - alpha) of the light through.
+
+``--floor`` (:func:`add_floor`) adds a square ground plane at the bottom of the
+object's bounding box along world z, FLOOR_HALF_WIDTH bounding radii from
+the centre each way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SHADOW_KINDS = ("directional", "point", "parallel-point")
+FLOOR_HALF_WIDTH = 2.5          # bounding radii from the object's centre to the floor's edges
+FLOOR_CELLS = 16                # the floor is a FLOOR_CELLS x FLOOR_CELLS grid (Gouraud lights its vertices)
+DEFAULT_FLOOR_COLOR = (0.85, 0.85, 0.85)
+MAX_SOFTNESS = 45.0             # degrees
+BIAS = 1.0                      # texels, plus SLOPE tan(angle to the light) texels (see kernels.shadow)
+SLOPE = 2.0
+EPS = 1e-5                      # of the scene's bounding radius (float32 depths and positions)
+
+
+def map_size(width: int, height: int) -> int:
+    """Texels along the longer side of a directional light's map: twice the image's longer side, 256..4096."""
+    return int(min(max(2 * max(width, height), 256), 4096))
+
+
+def cube_size(width: int, height: int) -> int:
+    """Texels along a side of each face of a point light's cube map: the image's longer side, 256..2048."""
+    return int(min(max(max(width, height), 256), 2048))
+
+
+def casting(lights) -> list[int]:
+    """The indices of the lights (WorldLight) that cast shadows."""
+    return [i for i, light in enumerate(lights) if light.kind in SHADOW_KINDS and light.intensity > 0]
+
+
+def planned_maps(settings, lights) -> tuple:
+    """(texels, varying planes) of each shadow map's pass, for the memory budget (Plan.shadow_maps)."""
+    width, height = settings.image_size()
+    out = []
+    for i in casting(lights):
+        if lights[i].kind == "point":
+            n = cube_size(width, height)
+            out.extend([(n * n, 1)] * 6)
+        else:
+            n = map_size(width, height)
+            out.append((n * n, 0))
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------
+# the floor
+
+def add_floor(mesh, used: np.ndarray, sphere, color):
+    """(mesh with the floor, number of floor faces, number of floor vertices): the floor's faces
+    first (so that drawn face ids 0..k-1 are the floor), its vertices last (so that per-vertex
+    arrays of the object keep their rows).  Per-vertex colours, texture coordinates and
+    materials are extended: the floor's vertex colours are `color`, its texture coordinates 0,
+    and its faces take an extra untextured material of `color`."""
+    from .camera import bounds
+    lo, hi, _ = bounds(mesh.vertices, used)
+    centre, radius = sphere
+    h = FLOOR_HALF_WIDTH * radius
+    k = FLOOR_CELLS
+    s = np.linspace(-h, h, k + 1)
+    gx, gy = np.meshgrid(centre[0] + s, centre[1] + s, indexing="xy")
+    floor_v = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, lo[2])], axis=1)
+    n0 = mesh.n_vertices
+    idx = np.arange((k + 1) * (k + 1)).reshape(k + 1, k + 1) + n0
+    a = idx[:-1, :-1].ravel()
+    b = idx[:-1, 1:].ravel()
+    c = idx[1:, 1:].ravel()
+    d = idx[1:, :-1].ravel()
+    floor_f = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int32)   # +z side out
+    nf = len(floor_f)
+    nv = len(floor_v)
+    changes = {"vertices": np.concatenate([mesh.vertices, floor_v]),
+               "faces": np.concatenate([floor_f, mesh.faces]), "grid": None}
+    rgba = np.round(np.append(np.asarray(color, dtype=np.float64)[:3], 1.0) * 255).astype(np.uint8)
+    for name in ("colors", "back_colors"):
+        arr = getattr(mesh, name)
+        if arr is not None:
+            changes[name] = np.concatenate([arr, np.broadcast_to(rgba, (nv, 4))])
+    if mesh.normals is not None:
+        changes["normals"] = np.concatenate([mesh.normals, np.tile(np.float32([0, 0, 1]), (nv, 1))])
+    if mesh.uv is not None:
+        changes["uv"] = np.concatenate([mesh.uv, np.zeros((nv, 2), dtype=np.float32)])
+    if mesh.materials:
+        from .texture import Material
+        floor_mat = Material(name="floor", color=tuple(np.append(np.asarray(color, dtype=np.float64)[:3], 1.0)))
+        changes["materials"] = tuple(mesh.materials) + (floor_mat,)
+        changes["face_material"] = np.concatenate([np.full(nf, len(mesh.materials), dtype=np.int32),
+                                                   mesh.face_material])
+    extras = dict(mesh.extras)
+    values = extras.get("color_values")
+    if values is not None:
+        extras["color_values"] = np.concatenate([np.asarray(values, dtype=np.float64).ravel(), np.full(nv, np.nan)])
+    extras["floor"] = (nf, nv)
+    changes["extras"] = extras
+    return mesh.with_(**changes), nf, nv
+
+
+# ---------------------------------------------------------------------------
+# the maps
+
+def _basis(e: np.ndarray):
+    """Two unit vectors completing unit e to an orthonormal basis."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(e[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    ru = np.cross(a, e)
+    ru /= np.linalg.norm(ru)
+    rv = np.cross(e, ru)
+    return ru, rv
+
+
+def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, size, softness=0.0,
+          workers=None, threads=None):
+    """The shadow program arrays (shadow_maps (f4), shadow_index (i8), shadow_info (ns, S_COLS) f8) for
+    the casting lights among `lights` (WorldLight, world space), the camera's `view` (world -> eye).
+
+    vertices (n, 3) f8 / faces (m, 3) i4: the whole scene (floor included); used_object (n,) u1: the
+    object's vertices (an orthographic map's footprint); face_alpha (m,) f4 or None (opaque); size: the
+    image's (width, height); softness: the lights' angular radius in degrees (0: hard)."""
+    from .kernels import program as K
+    from .kernels import registry
+    from . import raster
+    from .camera import _perspective_window
+    kr = registry.get()
+    width, height = size
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    view = np.asarray(view, dtype=np.float64)
+    inv_view = np.linalg.inv(view)
+    rot = view[:3, :3]
+    soft = math.tan(math.radians(softness)) if softness > 0 else 0.0
+    eps = EPS * scene_radius
+    transparent = None
+    if face_alpha is not None:
+        face_alpha = np.ascontiguousarray(face_alpha, dtype=np.float32)
+        transparent = face_alpha < 1.0
+        if not transparent.any():
+            transparent = None
+    opaque_faces = faces if transparent is None else np.ascontiguousarray(faces[~transparent])
+    layer_valid = None if transparent is None else transparent.astype(np.uint8)
+    obj = used_object.view(bool) & np.isfinite(vertices).all(axis=1)
+    fin = np.isfinite(vertices).all(axis=1)
+
+    maps, index, rows = [], [], []
+    n_maps = 0
+    n_index = 0
+
+    def lists(pts, nu, nv, persp, base_entries):
+        """The transparent casters' lists of one map: (starts (nu nv + 1,) i8 global, data (2 k,) f4)."""
+        start = np.zeros(nu * nv + 1, dtype=np.int64)
+        dummy_i = np.zeros(1, dtype=np.int64)
+        dummy_f = np.zeros(2, dtype=np.float32)
+        kr._layer_count(pts, faces, valid_now, nu, nv, persp, start, dummy_i, dummy_f, face_alpha, False)
+        np.cumsum(start, out=start)
+        data = np.empty(2 * int(start[-1]), dtype=np.float32)
+        cursor = start[:-1].copy()
+        kr._layer_count(pts, faces, valid_now, nu, nv, persp, start, cursor, data, face_alpha, True)
+        kr._layer_sort(start, data)
+        return start + base_entries, data
+
+    for li in casting(lights):
+        light = lights[li]
+        row = np.zeros(K.S_COLS)
+        row[K.S_LIGHT] = li
+        row[K.S_BIAS] = BIAS
+        row[K.S_SLOPE] = SLOPE
+        row[K.S_SOFT] = soft
+        row[K.S_EPS] = eps
+        if light.kind == "point":
+            n = cube_size(width, height)
+            P = np.asarray(light.position, dtype=np.float64)
+            d_all = np.linalg.norm(vertices[fin] - P, axis=1)
+            far = float(d_all.max()) * 1.01 + eps if len(d_all) else 1.0
+            near = max(1e-4 * scene_radius, 1e-7 * far)
+            row[K.S_KIND] = K.SMAP_CUBE
+            row[K.S_NU] = row[K.S_NV] = n
+            row[K.S_OFFSET] = n_maps
+            row[K.S_TEXEL] = 2.0 / (n - 2)
+            row[K.S_M:K.S_M + 3] = rot @ P + view[:3, 3]
+            sx = (n - 2) / n
+            proj = _perspective_window(sx, sx, 0.0, 0.0, near, far)
+            face_starts, face_data = [], []
+            entries = 0
+            for F, R, U in K.CUBE_FACES:
+                Fw, Rw, Uw = (rot.T @ np.asarray(a) for a in (F, R, U))
+                fv = np.eye(4)
+                fv[0, :3], fv[1, :3], fv[2, :3] = Rw, Uw, -Fw
+                fv[:3, 3] = -fv[:3, :3] @ P
+                m_axis = ((vertices - P) @ Fw).astype(np.float32).reshape(-1, 1)
+                target = raster.rasterize(vertices, opaque_faces, n, n, varyings=m_axis, cull="none",
+                                          threads=threads, workers=workers, matrix=proj @ fv)
+                depth = np.where(target.prim >= 0, target.planes[0], np.float32(np.inf))
+                maps.append(depth.ravel())
+                n_maps += n * n
+                if transparent is not None:
+                    r = vertices - P
+                    mm = r @ Fw
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        pts = np.stack([(r @ Rw) / mm * (0.5 * (n - 2)) + 0.5 * n,
+                                        0.5 * n - (r @ Uw) / mm * (0.5 * (n - 2)), mm], axis=1)
+                    ok = (mm > near) & fin
+                    valid_now = (layer_valid & ok[faces].all(axis=1)).astype(np.uint8)
+                    start, data = lists(np.ascontiguousarray(pts), n, n, True, entries)
+                    entries += len(data) // 2
+                    face_starts.append(start)
+                    face_data.append(data)
+            if transparent is not None:
+                row[K.S_LISTS] = n_index
+                row[K.S_LIST_DATA] = n_maps
+                index.extend(face_starts)
+                n_index += sum(len(s) for s in face_starts)
+                maps.extend(face_data)
+                n_maps += sum(len(d) for d in face_data)
+            else:
+                row[K.S_LISTS] = -1
+        else:
+            e = np.asarray(light.direction, dtype=np.float64)
+            e = e / np.linalg.norm(e)
+            ru, rv = _basis(e)
+            pu = vertices[obj] @ ru
+            pv = vertices[obj] @ rv
+            depth_all = -(vertices[fin] @ e)
+            if len(pu) == 0 or len(depth_all) == 0:
+                continue
+            u0, u1, v0, v1 = float(pu.min()), float(pu.max()), float(pv.min()), float(pv.max())
+            n = map_size(width, height)
+            texel = max(u1 - u0, v1 - v0, 1e-12 * scene_radius) / (n - 4)
+            nu = int(math.ceil((u1 - u0) / texel)) + 4
+            nv = int(math.ceil((v1 - v0) / texel)) + 4
+            u0 -= 2 * texel
+            v0 -= 2 * texel
+            pad = 0.01 * scene_radius
+            dmin = float(depth_all.min()) - pad
+            dmax = float(depth_all.max()) + pad
+            # world -> (u texels, v texels, depth from dmin)
+            L = np.zeros((3, 4))
+            L[0, :3], L[0, 3] = ru / texel, -u0 / texel
+            L[1, :3], L[1, 3] = rv / texel, -v0 / texel
+            L[2, :3], L[2, 3] = -e, -dmin
+            # clip: x = 2 u / nu - 1, y = 1 - 2 v / nv, z = 2 depth / (dmax - dmin) - 1
+            span = dmax - dmin
+            C = np.array([[2.0 / nu, 0, 0, -1.0], [0, -2.0 / nv, 0, 1.0], [0, 0, 2.0 / span, -1.0],
+                          [0, 0, 0, 1.0]])
+            Lh = np.vstack([L, [0, 0, 0, 1.0]])
+            from .kernels.program import OP_DEPTH
+            target = raster.rasterize(vertices, opaque_faces, nu, nv, cull="none", op=OP_DEPTH, threads=threads,
+                                      workers=workers, matrix=C @ Lh)
+            depth = ((target.depth.astype(np.float64) + 1.0) * (0.5 * span)).astype(np.float32)
+            row[K.S_KIND] = K.SMAP_ORTHO
+            row[K.S_NU] = nu
+            row[K.S_NV] = nv
+            row[K.S_OFFSET] = n_maps
+            row[K.S_TEXEL] = texel
+            M = L @ inv_view                       # eye -> map
+            row[K.S_M:K.S_M + 12] = M.ravel()
+            row[K.S_DIR:K.S_DIR + 3] = rot @ e
+            maps.append(depth.ravel())
+            n_maps += nu * nv
+            row[K.S_LISTS] = -1
+            if transparent is not None:
+                pts = np.ascontiguousarray(np.c_[vertices, np.ones(len(vertices))] @ L.T)
+                valid_now = layer_valid
+                start, data = lists(pts, nu, nv, False, 0)
+                row[K.S_LISTS] = n_index
+                row[K.S_LIST_DATA] = n_maps
+                index.append(start)
+                n_index += len(start)
+                maps.append(data)
+                n_maps += len(data)
+        rows.append(row)
+    if not rows:
+        return None
+    smaps = np.ascontiguousarray(np.concatenate(maps) if maps else np.zeros(1), dtype=np.float32)
+    sindex = np.ascontiguousarray(np.concatenate(index) if index else np.zeros(1), dtype=np.int64)
+    return smaps, sindex, np.ascontiguousarray(np.array(rows), dtype=np.float64)

@@ -263,7 +263,16 @@ def _coercers() -> MappingProxyType:
         "specular": _unit_interval, "shininess": _shininess, "colormap": _colormap, "clim": _clim,
         "nan_color": _color, "texture": _texture, "texture_filter": _choice("nearest", "bilinear", "trilinear"),
         "texture_wrap": _choice("repeat", "clamp"),
+        "shadows": _flag, "shadow_softness": _softness, "floor": _flag, "floor_color": _color,
     })
+
+
+def _softness(name, value):
+    from .shadows import MAX_SOFTNESS
+    x = _number()(name, value)
+    if not 0 <= x <= MAX_SOFTNESS:
+        raise ValueError(f"{name} must be between 0 and {MAX_SOFTNESS:g} degrees, got {value!r}")
+    return x
 
 
 def parse_size(text: str) -> tuple[int, int]:

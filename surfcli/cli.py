@@ -360,6 +360,19 @@ def _render_options(fn, kind, default_output):
                      help="Background colour."),
         click.option("--cull", type=click.Choice(["none", "back", "front"]), default="none",
                      show_default=True, help="Drop back- or front-facing triangles."),
+        click.option("--shadows", is_flag=True,
+                     help="Directional, point and parallel-point lights cast shadows (shadow maps; ambient "
+                          "light casts none): where another part of the scene lies between a point and a "
+                          "light, that light's diffuse and specular terms are dropped."),
+        click.option("--shadow-softness", type=FloatType(), default=0.0, show_default=True, metavar="DEG",
+                     help="With --shadows: the lights' angular radius in degrees, 0..45 (0 = hard shadows). "
+                          "A penumbra then widens with the distance from the shadow's caster, "
+                          "(distance) x tan(DEG) each way, as an area light of that size would cast."),
+        click.option("--floor", is_flag=True,
+                     help="A ground plane under the object, at the bottom of its bounding box along z (after "
+                          "--up), 5 bounding radii wide; the camera still frames the object."),
+        click.option("--floor-color", type=ColorType(), default=None,
+                     help="The floor's colour.  [default: #d9d9d9]"),
         click.option("--hidden", type=click.Choice(["zbuffer", "painter", "none"]), default="zbuffer",
                      show_default=True,
                      help="Hidden surfaces: the depth buffer; the painter's algorithm (back to front, no depth "
@@ -496,7 +509,8 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
                     max_memory=opts["max_memory"], specular=opts["specular"], shininess=opts["shininess"],
                     colormap=opts["colormap"], clim=opts["clim"], nan_color=opts["nan_color"],
                     texture=opts["texture"], texture_filter=opts["texture_filter"],
-                    texture_wrap=opts["texture_wrap"])
+                    texture_wrap=opts["texture_wrap"], shadows=opts["shadows"],
+                    shadow_softness=opts["shadow_softness"], floor=opts["floor"], floor_color=opts["floor_color"])
     if opts["color_by"] is not None and opts["colormap"] is None:
         settings["colormap"] = "viridis"
     if opts["clim"] is not None and settings["colormap"] is None:

@@ -606,7 +606,8 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         look.extra_bytes += sum(a.nbytes for a in shadow)
         cast = [int(i) for i in prog.shadow_info[:, K.S_LIGHT]]
         v = camera.view
-        eye_pos = (mesh.vertices @ v[:3, :3].T + v[:3, 3]).astype(np.float32)
+        from .shadows import apply
+        eye_pos = apply(mesh.vertices, v[:3, :3], v[:3, 3]).astype(np.float32)
 
         def own_terms(points, normals, ff, fb, split, prelit=(False, False)):
             """Each shadowed light's own terms at points (C_l, or D_l [S_l]), both sides, concatenated."""
@@ -679,7 +680,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         if shadow is not None:
             tf, tb = own_terms(centroids, mesh.face_normals(), ff, fb, per_sample,
                                (False, False) if per_sample else prelit_sides(mesh, settings))
-            nrm = (mesh.face_normals().astype(np.float64) @ camera.view[:3, :3].T).astype(np.float32)
+            nrm = apply(mesh.face_normals(), camera.view[:3, :3]).astype(np.float32)
             prog.set(K.P_SHADOW_TERMS, lit[0].shape[1] + 3)
             prog.face_f = np.ascontiguousarray(np.concatenate([lit[0], nrm, tf], axis=1), dtype=np.float32)
             prog.face_b = np.ascontiguousarray(np.concatenate([lit[1], nrm, tb], axis=1), dtype=np.float32)
@@ -734,7 +735,8 @@ def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, normals, camera,
     """Append the shadow lookup's extra planes to Gouraud's varyings (k0 lead planes, nd of them with
     derivatives): the eye-space position and normal, then each shadowed light's own terms."""
     from .kernels import program as K
-    eye_nrm = (np.asarray(normals, dtype=np.float64) @ camera.view[:3, :3].T).astype(np.float32)
+    from .shadows import apply
+    eye_nrm = apply(normals, camera.view[:3, :3]).astype(np.float32)
     common = [eye_pos, eye_nrm]
     look.var_f = np.ascontiguousarray(np.concatenate([look.var_f] + common + [terms_f], axis=1), dtype=np.float32)
     look.var_b = np.ascontiguousarray(np.concatenate([look.var_b] + common + [terms_b], axis=1), dtype=np.float32)

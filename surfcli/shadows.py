@@ -40,13 +40,13 @@ EPS = 1e-5                      # of the scene's bounding radius (float32 depths
 
 
 def map_size(width: int, height: int) -> int:
-    """Texels along the longer side of a directional light's map: twice the image's longer side, 256..4096."""
-    return int(min(max(2 * max(width, height), 256), 4096))
+    """Texels along the longer side of a directional light's map: the image's longer side, 512..4096."""
+    return int(min(max(max(width, height), 512), 4096))
 
 
 def cube_size(width: int, height: int) -> int:
     """Texels along a side of each face of a point light's cube map: the image's longer side, 256..2048."""
-    return int(min(max(max(width, height), 256), 2048))
+    return int(min(max(max(width, height), 256), 2048)) // 4 * 4
 
 
 def casting(lights) -> list[int]:
@@ -122,6 +122,25 @@ def add_floor(mesh, used: np.ndarray, sphere, color):
 
 # ---------------------------------------------------------------------------
 # the maps
+
+def apply(points: np.ndarray, m: np.ndarray, t=0.0) -> np.ndarray:
+    """points (n, 3) @ m.T + t, column by column (no BLAS call: its threads would compete with the
+    render's), float64."""
+    p = np.asarray(points, dtype=np.float64)
+    m = np.asarray(m, dtype=np.float64).reshape(-1, 3)
+    out = np.empty((len(p), len(m)))
+    for r in range(len(m)):
+        out[:, r] = p[:, 0] * m[r, 0]
+        out[:, r] += p[:, 1] * m[r, 1]
+        out[:, r] += p[:, 2] * m[r, 2]
+    return out + t
+
+
+def blocked(depth: np.ndarray) -> np.ndarray:
+    """(nv, nu) map -> its texels in 4 x 4 blocks (see surfcli.kernels.shadow._block), flat."""
+    nv, nu = depth.shape
+    return np.ascontiguousarray(depth.reshape(nv // 4, 4, nu // 4, 4).transpose(0, 2, 1, 3)).ravel()
+
 
 def _basis(e: np.ndarray):
     """Two unit vectors completing unit e to an orthonormal basis."""
@@ -199,6 +218,7 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             row[K.S_NU] = row[K.S_NV] = n
             row[K.S_OFFSET] = n_maps
             row[K.S_TEXEL] = 2.0 / (n - 2)
+            row[K.S_UNIT] = 1.0
             row[K.S_M:K.S_M + 3] = rot @ P + view[:3, 3]
             sx = (n - 2) / n
             proj = _perspective_window(sx, sx, 0.0, 0.0, near, far)
@@ -209,18 +229,18 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
                 fv = np.eye(4)
                 fv[0, :3], fv[1, :3], fv[2, :3] = Rw, Uw, -Fw
                 fv[:3, 3] = -fv[:3, :3] @ P
-                m_axis = ((vertices - P) @ Fw).astype(np.float32).reshape(-1, 1)
+                m_axis = apply(vertices, Fw, -float(Fw @ P)).astype(np.float32)
                 target = raster.rasterize(vertices, opaque_faces, n, n, varyings=m_axis, cull="none",
                                           threads=threads, workers=workers, matrix=proj @ fv)
                 depth = np.where(target.prim >= 0, target.planes[0], np.float32(np.inf))
-                maps.append(depth.ravel())
+                maps.append(blocked(depth))
                 n_maps += n * n
                 if transparent is not None:
-                    r = vertices - P
-                    mm = r @ Fw
+                    r = apply(vertices, np.array([Rw, Uw, Fw]), -np.array([Rw, Uw, Fw]) @ P)
+                    mm = r[:, 2]
                     with np.errstate(divide="ignore", invalid="ignore"):
-                        pts = np.stack([(r @ Rw) / mm * (0.5 * (n - 2)) + 0.5 * n,
-                                        0.5 * n - (r @ Uw) / mm * (0.5 * (n - 2)), mm], axis=1)
+                        pts = np.stack([r[:, 0] / mm * (0.5 * (n - 2)) + 0.5 * n,
+                                        0.5 * n - r[:, 1] / mm * (0.5 * (n - 2)), mm], axis=1)
                     ok = (mm > near) & fin
                     valid_now = (layer_valid & ok[faces].all(axis=1)).astype(np.uint8)
                     start, data = lists(np.ascontiguousarray(pts), n, n, True, entries)
@@ -240,16 +260,17 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             e = np.asarray(light.direction, dtype=np.float64)
             e = e / np.linalg.norm(e)
             ru, rv = _basis(e)
-            pu = vertices[obj] @ ru
-            pv = vertices[obj] @ rv
-            depth_all = -(vertices[fin] @ e)
+            proj_all = apply(vertices, np.array([ru, rv, -e]))
+            pu = proj_all[obj, 0]
+            pv = proj_all[obj, 1]
+            depth_all = proj_all[fin, 2]
             if len(pu) == 0 or len(depth_all) == 0:
                 continue
             u0, u1, v0, v1 = float(pu.min()), float(pu.max()), float(pv.min()), float(pv.max())
             n = map_size(width, height)
             texel = max(u1 - u0, v1 - v0, 1e-12 * scene_radius) / (n - 4)
-            nu = int(math.ceil((u1 - u0) / texel)) + 4
-            nv = int(math.ceil((v1 - v0) / texel)) + 4
+            nu = -(-(int(math.ceil((u1 - u0) / texel)) + 4) // 4) * 4
+            nv = -(-(int(math.ceil((v1 - v0) / texel)) + 4) // 4) * 4
             u0 -= 2 * texel
             v0 -= 2 * texel
             pad = 0.01 * scene_radius
@@ -268,7 +289,15 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             from .kernels.program import OP_DEPTH
             target = raster.rasterize(vertices, opaque_faces, nu, nv, cull="none", op=OP_DEPTH, threads=threads,
                                       workers=workers, matrix=C @ Lh)
-            depth = ((target.depth.astype(np.float64) + 1.0) * (0.5 * span)).astype(np.float32)
+            # the map keeps the fill's NDC depth; the receiver's depth is mapped to the same units
+            depth = target.depth
+            to_ndc = 2.0 / span
+            L[2] *= to_ndc
+            L[2, 3] -= 1.0
+            row[K.S_EPS] = eps * to_ndc
+            row[K.S_BIAS] = BIAS * to_ndc
+            row[K.S_SLOPE] = SLOPE * to_ndc
+            row[K.S_UNIT] = 0.5 * span
             row[K.S_KIND] = K.SMAP_ORTHO
             row[K.S_NU] = nu
             row[K.S_NV] = nv
@@ -277,11 +306,11 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             M = L @ inv_view                       # eye -> map
             row[K.S_M:K.S_M + 12] = M.ravel()
             row[K.S_DIR:K.S_DIR + 3] = rot @ e
-            maps.append(depth.ravel())
+            maps.append(blocked(depth))
             n_maps += nu * nv
             row[K.S_LISTS] = -1
             if transparent is not None:
-                pts = np.ascontiguousarray(np.c_[vertices, np.ones(len(vertices))] @ L.T)
+                pts = np.ascontiguousarray(apply(vertices, L[:, :3], L[:, 3]))
                 valid_now = layer_valid
                 start, data = lists(pts, nu, nv, False, 0)
                 row[K.S_LISTS] = n_index
@@ -293,6 +322,6 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
         rows.append(row)
     if not rows:
         return None
-    smaps = np.ascontiguousarray(np.concatenate(maps) if maps else np.zeros(1), dtype=np.float32)
+    smaps = np.ascontiguousarray(maps[0] if len(maps) == 1 else np.concatenate(maps), dtype=np.float32).ravel()
     sindex = np.ascontiguousarray(np.concatenate(index) if index else np.zeros(1), dtype=np.int64)
     return smaps, sindex, np.ascontiguousarray(np.array(rows), dtype=np.float64)

@@ -78,7 +78,8 @@ S_LIGHT = 0         # the light's row in the light table (its index in the light
 S_KIND = 1          # SMAP_ORTHO or SMAP_CUBE
 S_NU = 2            # map width, height in texels (a cube map: each face N x N)
 S_NV = 3
-S_OFFSET = 4        # the depth map's first element in shadow_maps (a cube: its six faces in turn)
+S_OFFSET = 4        # the depth map's first element in shadow_maps (a cube: its six faces in turn), stored
+                    # in 4 x 4 blocks (see surfcli.kernels.shadow._block); the lists are row-major
 S_LISTS = 5         # the transparent casters' list starts in shadow_index (-1: none)
 S_LIST_DATA = 6     # their (depth, transmission) pairs' first element in shadow_maps
 S_TEXEL = 7         # an ortho map's texel in world units; a cube face's texel at distance 1 (2 / (N - 2))
@@ -88,7 +89,8 @@ S_SOFT = 10         # tan of the light's angular radius (--shadow-softness; 0: h
 S_EPS = 11
 S_M = 12            # ortho: eye -> map rows (u texels, v texels, depth) 3 x 4; cube: the light's eye position
 S_DIR = 24          # the unit direction toward the light, eye space (ortho)
-S_COLS = 27
+S_UNIT = 27         # world units per unit of the map's depth (ortho: half the depth range; cube: 1)
+S_COLS = 28
 SMAP_ORTHO = 0
 SMAP_CUBE = 1
 

@@ -211,6 +211,32 @@ def _shadowed_light(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_info, 
     vis = np.ones(lights.shape[0])
     # a light's own terms: 3 (its lit colour, or D_l alone without specular) or 6 (D_l, S_l)
     step = 3 if (lit or not spec) else 6
+    if lit and shade == SHADE_VERTEX:
+        # Gouraud's finished colour (the default look): one tight loop
+        for j in range(hs):
+            sj = r0 + j
+            prow = prim[sj]
+            cr = cbuf[0, j]
+            cg = cbuf[1, j]
+            cb = cbuf[2, j]
+            for i in range(ws):
+                si = c0 + i
+                if prow[si] < 0:
+                    continue
+                r = np.float64(vbuf[kc, sj, si])
+                g = np.float64(vbuf[kc + 1, sj, si])
+                b = np.float64(vbuf[kc + 2, sj, si])
+                for k in range(ns):
+                    w = 1.0 - np.float64(sbuf[k, j, i])
+                    if w != 0.0:
+                        q = kt + 3 * k
+                        r -= w * np.float64(vbuf[q, sj, si])
+                        g -= w * np.float64(vbuf[q + 1, sj, si])
+                        b -= w * np.float64(vbuf[q + 2, sj, si])
+                cr[i] = max(r, 0.0)
+                cg[i] = max(g, 0.0)
+                cb[i] = max(b, 0.0)
+        return
     for j in range(hs):
         sj = r0 + j
         for i in range(ws):
@@ -388,7 +414,9 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
         nb = min(band, ny - b0)
         r0 = sy0 + b0 * aa                             # the band's first sample row
         if fast == FAST_GENERAL:
-            if prog[P_BASE] == BASE_TEXTURE:
+            if prog[P_BASE] == BASE_LIT:
+                pass                                   # a finished colour: the light pass reads it
+            elif prog[P_BASE] == BASE_TEXTURE:
                 _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels,
                               mat, mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
             else:

@@ -39,7 +39,7 @@ import numpy as np
 
 from . import kernel
 from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
-                      S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL,
+                      S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL, S_UNIT,
                       SHADE_FACE, SMAP_CUBE)
 
 SLOPE_CAP = 200.0          # tan a at most this (a receiver within 0.3 degrees of grazing)
@@ -48,14 +48,21 @@ _CUBE = np.array(CUBE_FACES, dtype=np.float64)      # (6, 3, 3): each face's axi
 
 
 @kernel(inline=True)
+def _block(nu, iu, iv):
+    """The element of texel (iu, iv) in a map stored in 4 x 4 blocks (one cache line each),
+    row-major blocks of row-major texels (nu a multiple of 4): a filter's taps share lines."""
+    return (((iv >> 2) * (nu >> 2) + (iu >> 2)) << 4) + ((iv & 3) << 2) + (iu & 3)
+
+
+@kernel(inline=True)
 def _tap(smaps, off, nu, nv, iu, iv, d, lists, data, sindex):
     """The light a texel lets through to depth d: 0 behind an opaque surface, else the
     transmission of the transparent fragments nearer than d; 1 outside the map."""
     if iu < 0 or iv < 0 or iu >= nu or iv >= nv:
         return 1.0
-    idx = iv * nu + iu
-    if smaps[off + idx] < d:
+    if smaps[off + _block(nu, iu, iv)] < d:
         return 0.0
+    idx = iv * nu + iu
     if lists < 0:
         return 1.0
     t = 1.0
@@ -87,11 +94,12 @@ def _pcf(smaps, off, nu, nv, u, v, d, lists, data, sindex):
 
 
 @kernel(inline=True)
-def _soft(smaps, off, nu, nv, u, v, d, b, slope_b, soft, texel, lists, data, sindex):
-    """Percentage-closer soft shadows at map position (u, v), receiver depth d, bias b (plus
-    slope_b per texel of filter radius): the blockers' mean depth in a search region sets
-    the filter's radius (d - z_b) soft / texel."""
-    reach = min(d * soft / texel, SEARCH_CAP)
+def _soft(smaps, off, nu, nv, u, v, d, b, slope_b, dn, unit, soft, texel, lists, data, sindex):
+    """Percentage-closer soft shadows at map position (u, v), receiver depth d (map units; dn
+    world units from the light's near plane, unit world units per map unit), bias b (plus
+    slope_b per texel of filter radius): the blockers' mean depth z_b in a search region sets
+    the filter's radius (d - z_b) unit soft / texel."""
+    reach = min(dn * soft / texel, SEARCH_CAP)
     if reach < 1.0:
         return _pcf(smaps, off, nu, nv, u, v, d - b, lists, data, sindex)
     n = 0
@@ -102,13 +110,13 @@ def _soft(smaps, off, nu, nv, u, v, d, b, slope_b, soft, texel, lists, data, sin
             iv = int(math.floor(v + c * 0.5 * reach))
             if iu < 0 or iv < 0 or iu >= nu or iv >= nv:
                 continue
-            z = np.float64(smaps[off + iv * nu + iu])
+            z = np.float64(smaps[off + _block(nu, iu, iv)])
             if z < d - b - slope_b * reach:
                 n += 1
                 zsum += z
     if n == 0:
         return 1.0
-    r = min((d - zsum / n) * soft / texel, SEARCH_CAP)
+    r = min((d - zsum / n) * unit * soft / texel, SEARCH_CAP)
     if r < 1.0:
         return _pcf(smaps, off, nu, nv, u, v, d - b, lists, data, sindex)
     bb = b + slope_b * r
@@ -119,48 +127,106 @@ def _soft(smaps, off, nu, nv, u, v, d, b, slope_b, soft, texel, lists, data, sin
     return total * (1.0 / 25.0)
 
 
+@kernel(inline=True)
+def _pcf_opaque(smaps, off, nu, nv, u, v, d):
+    """:func:`_pcf` without transparent casters."""
+    fu = u - 0.5
+    fv = v - 0.5
+    iu = int(math.floor(fu))
+    iv = int(math.floor(fv))
+    if iu >= 0 and iv >= 0 and iu + 1 < nu and iv + 1 < nv:
+        t00 = smaps[off + _block(nu, iu, iv)] >= d
+        t10 = smaps[off + _block(nu, iu + 1, iv)] >= d
+        t01 = smaps[off + _block(nu, iu, iv + 1)] >= d
+        t11 = smaps[off + _block(nu, iu + 1, iv + 1)] >= d
+    else:
+        t00 = _tap(smaps, off, nu, nv, iu, iv, d, -1, 0, smaps) == 1.0
+        t10 = _tap(smaps, off, nu, nv, iu + 1, iv, d, -1, 0, smaps) == 1.0
+        t01 = _tap(smaps, off, nu, nv, iu, iv + 1, d, -1, 0, smaps) == 1.0
+        t11 = _tap(smaps, off, nu, nv, iu + 1, iv + 1, d, -1, 0, smaps) == 1.0
+    if t00 and t10 and t01 and t11:
+        return 1.0
+    if not (t00 or t10 or t01 or t11):
+        return 0.0
+    wu = fu - iu
+    wv = fv - iv
+    return ((1.0 - wv) * ((1.0 - wu) * np.float64(t00) + wu * np.float64(t10))
+            + wv * ((1.0 - wu) * np.float64(t01) + wu * np.float64(t11)))
+
+
 @kernel
 def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
                  sbuf):
     """sbuf[k, j, i] (f4) = the fraction of shadow-casting light k (row k of shadow_info) that
     reaches drawn sample (r0 + j, c0 + i), from its eye-space position (planes P_POS) and normal
-    (planes P_NORMAL; flat: the face tables' columns P_SHADOW_TERMS - 3..)."""
+    (planes P_NORMAL; flat: the face tables' columns P_SHADOW_TERMS - 3..).  One loop over the
+    samples per light, each kind of map its own."""
     ns = prog[P_SHADOWS]
     kx = prog[P_POS]
     kn = prog[P_NORMAL]
     flat = prog[P_SHADE] == SHADE_FACE
     kt = prog[P_SHADOW_TERMS] - 3
-    for j in range(hs):
-        sj = r0 + j
-        for i in range(ws):
-            si = c0 + i
-            p = prim[sj, si]
-            if p < 0:
-                continue
-            x = np.float64(vbuf[kx, sj, si])
-            y = np.float64(vbuf[kx + 1, sj, si])
-            z = np.float64(vbuf[kx + 2, sj, si])
-            if flat:
-                f = p >> 1
-                nx = np.float64(face_f[f, kt])
-                ny = np.float64(face_f[f, kt + 1])
-                nz = np.float64(face_f[f, kt + 2])
-            else:
-                nx = np.float64(vbuf[kn, sj, si])
-                ny = np.float64(vbuf[kn + 1, sj, si])
-                nz = np.float64(vbuf[kn + 2, sj, si])
-            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
-            for k in range(ns):
-                nu = int(shadow_info[k, S_NU])
-                nv = int(shadow_info[k, S_NV])
-                off = int(shadow_info[k, S_OFFSET])
-                lists = int(shadow_info[k, S_LISTS])
-                data = int(shadow_info[k, S_LIST_DATA])
-                soft = shadow_info[k, S_SOFT]
-                if int(shadow_info[k, S_KIND]) == SMAP_CUBE:
-                    tx = x - shadow_info[k, S_M]
-                    ty = y - shadow_info[k, S_M + 1]
-                    tz = z - shadow_info[k, S_M + 2]
+    for k in range(ns):
+        nu = int(shadow_info[k, S_NU])
+        nv = int(shadow_info[k, S_NV])
+        off0 = int(shadow_info[k, S_OFFSET])
+        lists0 = int(shadow_info[k, S_LISTS])
+        data = int(shadow_info[k, S_LIST_DATA])
+        soft = shadow_info[k, S_SOFT]
+        cube = int(shadow_info[k, S_KIND]) == SMAP_CUBE
+        bias0 = shadow_info[k, S_BIAS]
+        slope = shadow_info[k, S_SLOPE]
+        eps = shadow_info[k, S_EPS]
+        texel0 = shadow_info[k, S_TEXEL]
+        m00 = shadow_info[k, S_M]
+        m01 = shadow_info[k, S_M + 1]
+        m02 = shadow_info[k, S_M + 2]
+        m03 = shadow_info[k, S_M + 3]
+        m10 = shadow_info[k, S_M + 4]
+        m11 = shadow_info[k, S_M + 5]
+        m12 = shadow_info[k, S_M + 6]
+        m13 = shadow_info[k, S_M + 7]
+        m20 = shadow_info[k, S_M + 8]
+        m21 = shadow_info[k, S_M + 9]
+        m22 = shadow_info[k, S_M + 10]
+        m23 = shadow_info[k, S_M + 11]
+        ex = shadow_info[k, S_DIR]
+        ey = shadow_info[k, S_DIR + 1]
+        ez = shadow_info[k, S_DIR + 2]
+        half = 0.5 * (nu - 2)
+        unit = shadow_info[k, S_UNIT]
+        simple = lists0 < 0 and soft == 0.0
+        for j in range(hs):
+            sj = r0 + j
+            prow = prim[sj]
+            xr = vbuf[kx, sj]
+            yr = vbuf[kx + 1, sj]
+            zr = vbuf[kx + 2, sj]
+            srow = sbuf[k, j]
+            for i in range(ws):
+                si = c0 + i
+                p = prow[si]
+                if p < 0:
+                    continue
+                x = np.float64(xr[si])
+                y = np.float64(yr[si])
+                z = np.float64(zr[si])
+                if flat:
+                    f = p >> 1
+                    nx = np.float64(face_f[f, kt])
+                    ny = np.float64(face_f[f, kt + 1])
+                    nz = np.float64(face_f[f, kt + 2])
+                else:
+                    nx = np.float64(vbuf[kn, sj, si])
+                    ny = np.float64(vbuf[kn + 1, sj, si])
+                    nz = np.float64(vbuf[kn + 2, sj, si])
+                nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+                off = off0
+                lists = lists0
+                if cube:
+                    tx = x - m00
+                    ty = y - m01
+                    tz = z - m02
                     ax = abs(tx)
                     ay = abs(ty)
                     az = abs(tz)
@@ -172,37 +238,34 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
                         face = 4 if tz > 0.0 else 5
                     m = tx * _CUBE[face, 0, 0] + ty * _CUBE[face, 0, 1] + tz * _CUBE[face, 0, 2]
                     if not m > 0.0:
-                        sbuf[k, j, i] = 1.0
+                        srow[i] = 1.0
                         continue
-                    half = 0.5 * (nu - 2)
                     u = (tx * _CUBE[face, 1, 0] + ty * _CUBE[face, 1, 1] + tz * _CUBE[face, 1, 2]) / m * half + 0.5 * nu
                     v = 0.5 * nu - (tx * _CUBE[face, 2, 0] + ty * _CUBE[face, 2, 1] + tz * _CUBE[face, 2, 2]) / m * half
                     off += face * nu * nu
                     if lists >= 0:
                         lists += face * (nu * nu + 1)
                     d = m
-                    texel = shadow_info[k, S_TEXEL] * m
+                    texel = texel0 * m
                     rr = math.sqrt(tx * tx + ty * ty + tz * tz)
                     c = -(nx * tx + ny * ty + nz * tz) / (rr * nn) if rr * nn > 0.0 else 1.0
                 else:
-                    u = shadow_info[k, S_M] * x + shadow_info[k, S_M + 1] * y + shadow_info[k, S_M + 2] * z \
-                        + shadow_info[k, S_M + 3]
-                    v = shadow_info[k, S_M + 4] * x + shadow_info[k, S_M + 5] * y + shadow_info[k, S_M + 6] * z \
-                        + shadow_info[k, S_M + 7]
-                    d = shadow_info[k, S_M + 8] * x + shadow_info[k, S_M + 9] * y + shadow_info[k, S_M + 10] * z \
-                        + shadow_info[k, S_M + 11]
-                    texel = shadow_info[k, S_TEXEL]
-                    c = (nx * shadow_info[k, S_DIR] + ny * shadow_info[k, S_DIR + 1]
-                         + nz * shadow_info[k, S_DIR + 2]) / nn if nn > 0.0 else 1.0
+                    u = m00 * x + m01 * y + m02 * z + m03
+                    v = m10 * x + m11 * y + m12 * z + m13
+                    d = m20 * x + m21 * y + m22 * z + m23
+                    texel = texel0
+                    c = (nx * ex + ny * ey + nz * ez) / nn if nn > 0.0 else 1.0
                 c = abs(c)
                 tan_a = math.sqrt(max(1.0 - c * c, 0.0)) / c if c > 1.0 / SLOPE_CAP else SLOPE_CAP
-                b = texel * (shadow_info[k, S_BIAS] + shadow_info[k, S_SLOPE] * tan_a) + shadow_info[k, S_EPS]
-                if soft > 0.0:
-                    vis = _soft(shadow_maps, off, nu, nv, u, v, d, b, texel * tan_a, soft, texel, lists, data,
-                                shadow_index)
+                b = texel * (bias0 + slope * tan_a) + eps
+                if simple:
+                    srow[i] = _pcf_opaque(shadow_maps, off, nu, nv, u, v, d - b)
+                elif soft > 0.0:
+                    dn = d if cube else (d + 1.0) * unit
+                    srow[i] = _soft(shadow_maps, off, nu, nv, u, v, d, b, texel * tan_a / unit, dn, unit, soft,
+                                    texel, lists, data, shadow_index)
                 else:
-                    vis = _pcf(shadow_maps, off, nu, nv, u, v, d - b, lists, data, shadow_index)
-                sbuf[k, j, i] = vis
+                    srow[i] = _pcf(shadow_maps, off, nu, nv, u, v, d - b, lists, data, shadow_index)
 
 
 @kernel

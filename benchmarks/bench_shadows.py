@@ -4,7 +4,7 @@
                                        [--subdivide 3] [--mesh PATH] [--shade gouraud] [--aa 3]
 
 The shared Stanford bunny subdivided three times with trimesh (1,043,264
-triangles) with ``floor=True`` (a ground plane under it), drawn at 1920x1080
+triangles), turned Z-up (the file is Y-up), with ``floor=True`` (a ground plane under it), drawn at 1920x1080
 with the default shade (Gouraud) and aa, lit by one directional light
 (``directional dir=-0.4,0.6,1``, camera space) and the default ambient
 light.  Timed: the whole ``surfcli.render_mesh`` call, with ``shadows=True``
@@ -58,6 +58,8 @@ def main(argv=None) -> dict:
         return res
     from surfcli.mesh import Mesh
     vertices, faces = common.load_mesh(args.mesh, args.subdivide)
+    # the bunny's file is Y-up: turned Z-up (as --up y does), so that the floor is under its feet
+    vertices = np.ascontiguousarray(np.c_[vertices[:, 0], -vertices[:, 2], vertices[:, 1]])
     mesh = Mesh(vertices=vertices, faces=faces)
     res.update(triangles=len(faces), vertices=len(vertices))
     print(f"triangles: {len(faces):,} + the floor at {W}x{H}, {args.shade}, aa {args.aa}, one light: {LIGHT}",

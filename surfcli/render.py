@@ -603,6 +603,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     if shadow is not None:
         prog.shadow_maps, prog.shadow_index, prog.shadow_info = shadow
         prog.set(K.P_SHADOWS, len(prog.shadow_info))
+        prog.set(K.P_SHADOW_COS, -1)                       # Phong: from the normal planes
         look.extra_bytes += sum(a.nbytes for a in shadow)
         cast = [int(i) for i in prog.shadow_info[:, K.S_LIGHT]]
         v = camera.view
@@ -620,6 +621,27 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
                 tf.append(np.zeros_like(a) if prelit[0] else a)
                 tb.append(np.zeros_like(b) if prelit[1] else b)
             return np.concatenate(tf, axis=1), np.concatenate(tb, axis=1)
+
+        def cosines(points, normals):
+            """(k, L) float32: <n, e> of each shadowed light at points (outer normals n)."""
+            return np.stack([_cosine(points, normals, lights[li]) for li in cast], axis=1).astype(np.float32)
+
+        def ratios(normals, prelit):
+            """Each shadowed light's share D_l / D of the diffuse light at the vertices, both sides, or None
+            unless every light is grey and there is no specular term (then the share is the colour's)."""
+            if ks != 0 or any(not (light.color[0] == light.color[1] == light.color[2]) for light in lights):
+                return None
+            one = np.ones(3)
+            total = shade_points(mesh.vertices, normals, lights, one, one, workers, 0.0, 1.0, eye, ortho, split=True)
+            sides = ([], [])
+            for li in cast:
+                own = shade_points(mesh.vertices, normals, [lights[li]], one, one, workers, 0.0, 1.0, eye, ortho,
+                                   split=True)
+                for s in range(2):
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        q = np.where(total[s][:, 0] > 0, own[s][:, 0] / total[s][:, 0], np.float32(0.0))
+                    sides[s].append(np.zeros_like(q) if prelit[s] else q)
+            return tuple(np.stack(x, axis=1).astype(np.float32) for x in sides)
     nb = sum(p.shape[1] for p in base_planes)
     if shade == "none":
         prog.set(K.P_SHADE, K.SHADE_NONE)
@@ -647,8 +669,13 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             look.var_f, look.var_b = lit_f, lit_b
             look.vertex_colors, look.back_vertex_colors = lit_f, lit_b
             if shadow is not None:
-                tf, tb = own_terms(mesh.vertices, normals, front, back, False, prelit_sides(mesh, settings))
-                _vertex_extras(look, prog, 3, 0, eye_pos, normals, camera, tf, tb)
+                share = ratios(normals, prelit_sides(mesh, settings))
+                if share is not None:
+                    tf, tb = share
+                    prog.set(K.P_SHADOW_RATIO, 1)
+                else:
+                    tf, tb = own_terms(mesh.vertices, normals, front, back, False, prelit_sides(mesh, settings))
+                _vertex_extras(look, prog, 3, 0, eye_pos, cosines(mesh.vertices, normals), tf, tb)
             return look
         prog.set(K.P_LIGHT, nb)
         if ks == 0:
@@ -661,7 +688,8 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         look.var_b = np.ascontiguousarray(np.concatenate(base_planes_b, axis=1), dtype=np.float32)
         if shadow is not None:
             tf, tb = own_terms(mesh.vertices, normals, front, back, True)
-            _vertex_extras(look, prog, look.var_f.shape[1], look.derivatives, eye_pos, normals, camera, tf, tb)
+            _vertex_extras(look, prog, look.var_f.shape[1], look.derivatives, eye_pos,
+                           cosines(mesh.vertices, normals), tf, tb)
     elif shade == "flat":
         prog.set(K.P_SHADE, K.SHADE_FACE)
         f = mesh.faces
@@ -680,8 +708,9 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         if shadow is not None:
             tf, tb = own_terms(centroids, mesh.face_normals(), ff, fb, per_sample,
                                (False, False) if per_sample else prelit_sides(mesh, settings))
-            nrm = apply(mesh.face_normals(), camera.view[:3, :3]).astype(np.float32)
-            prog.set(K.P_SHADOW_TERMS, lit[0].shape[1] + 3)
+            nrm = cosines(centroids, mesh.face_normals())
+            prog.set(K.P_SHADOW_COS, lit[0].shape[1])
+            prog.set(K.P_SHADOW_TERMS, lit[0].shape[1] + len(cast))
             prog.face_f = np.ascontiguousarray(np.concatenate([lit[0], nrm, tf], axis=1), dtype=np.float32)
             prog.face_b = np.ascontiguousarray(np.concatenate([lit[1], nrm, tb], axis=1), dtype=np.float32)
             k0 = sum(p.shape[1] for p in base_planes)
@@ -731,21 +760,31 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     return look
 
 
-def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, normals, camera, terms_f, terms_b) -> None:
+def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, cos, terms_f, terms_b) -> None:
     """Append the shadow lookup's extra planes to Gouraud's varyings (k0 lead planes, nd of them with
-    derivatives): the eye-space position and normal, then each shadowed light's own terms."""
+    derivatives): the eye-space position, each shadowed light's cosine, then their own terms."""
     from .kernels import program as K
-    from .shadows import apply
-    eye_nrm = apply(normals, camera.view[:3, :3]).astype(np.float32)
-    common = [eye_pos, eye_nrm]
+    common = [eye_pos, cos]
     look.var_f = np.ascontiguousarray(np.concatenate([look.var_f] + common + [terms_f], axis=1), dtype=np.float32)
     look.var_b = np.ascontiguousarray(np.concatenate([look.var_b] + common + [terms_b], axis=1), dtype=np.float32)
-    look.extra = 6 + terms_f.shape[1]
+    look.extra = 3 + cos.shape[1] + terms_f.shape[1]
     base = k0 + 2 * nd
     prog.set(K.P_EXTRA, look.extra)
     prog.set(K.P_POS, base)
-    prog.set(K.P_NORMAL, base + 3)
-    prog.set(K.P_SHADOW_TERMS, base + 6)
+    prog.set(K.P_SHADOW_COS, base + 3)
+    prog.set(K.P_SHADOW_TERMS, base + 3 + cos.shape[1])
+
+
+def _cosine(points, normals, light) -> np.ndarray:
+    """(k,) <n, e> at points for a light (e toward it), n the outer normals."""
+    n = np.asarray(normals, dtype=np.float64)
+    if light.kind == "point":
+        t = np.asarray(light.position, dtype=np.float64) - np.asarray(points, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = t / np.linalg.norm(t, axis=1, keepdims=True)
+        return np.nan_to_num(np.einsum("ij,ij->i", n, t))
+    e = np.asarray(light.direction, dtype=np.float64)
+    return n[:, 0] * e[0] + n[:, 1] * e[1] + n[:, 2] * e[2]
 
 
 def _face_alpha(mesh: Mesh, settings: RenderSettings):

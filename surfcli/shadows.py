@@ -45,8 +45,8 @@ def map_size(width: int, height: int) -> int:
 
 
 def cube_size(width: int, height: int) -> int:
-    """Texels along a side of each face of a point light's cube map: the image's longer side, 256..2048."""
-    return int(min(max(max(width, height), 256), 2048)) // 4 * 4
+    """Texels along a side of each face of a point light's cube map: twice the image's longer side, 512..2048."""
+    return int(min(max(2 * max(width, height), 512), 2048)) // 4 * 4
 
 
 def casting(lights) -> list[int]:

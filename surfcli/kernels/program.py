@@ -35,10 +35,14 @@ P_FACE = 13         # 1: face tables are indexed by face (else one row per side)
 # (14-16: transparency)
 P_SHADOWS = 17      # shadow-casting lights (rows of shadow_info; 0: no shadows)
 P_SHADOW_TERMS = 18  # Gouraud: varying plane of the first shadowed light's own terms (3 per light: its
-                    # lit colour C_l, or 6: D_l, S_l); flat: the face tables' column of them
+                    # lit colour C_l, or D_l; 6: D_l, S_l; 1 with P_SHADOW_RATIO); flat: the face tables' column
 P_EXTRA = 19        # varying planes after the derivative planes (see surfcli.kernels.fill._fill_tile)
 P_FLOOR = 20        # the first this many drawn faces are the floor (base colour U_FLOOR with a colour map)
-PROG_SIZE = 21
+P_SHADOW_COS = 21   # Gouraud: varying plane of the first shadowed light's cosine <n, e> (one per light);
+                    # flat: the face tables' column of them; -1: from the normal planes P_NORMAL (Phong)
+P_SHADOW_RATIO = 22  # 1: each light's term is one plane, its share D_l / D of the finished colour (grey
+                    # lights, no specular), so that the colour becomes C (1 - sum (1 - v_l) D_l / D)
+PROG_SIZE = 23
 
 SHADE_NONE = 0      # c0 as it is
 SHADE_VERTEX = 1    # Gouraud: colours (or D and S) interpolated from the vertices

@@ -31,7 +31,7 @@ from . import kernel
 from .lighting import _light_sum
 from .program import (BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV,
                       P_FILTER, P_FLOOR, P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_SHADOW_TERMS,
-                      P_SHADOWS, P_UV, P_VALUE, P_WRAP, S_LIGHT, SHADE_FACE, SHADE_NONE, SHADE_PIXEL, SHADE_VERTEX, U_BACK,
+                      P_SHADOW_RATIO, P_SHADOWS, P_UV, P_VALUE, P_WRAP, S_LIGHT, SHADE_FACE, SHADE_NONE, SHADE_PIXEL, SHADE_VERTEX, U_BACK,
                       U_BG, U_CLIM, U_FLOOR, U_FRONT, U_KS, U_LINE, U_NAN, U_SHININESS)
 from .shadow import _shadow_pass
 from .texture import _texture_pass
@@ -211,6 +211,35 @@ def _shadowed_light(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_info, 
     vis = np.ones(lights.shape[0])
     # a light's own terms: 3 (its lit colour, or D_l alone without specular) or 6 (D_l, S_l)
     step = 3 if (lit or not spec) else 6
+    if lit and shade == SHADE_VERTEX and prog[P_SHADOW_RATIO] == 1:
+        # Gouraud's finished colour under grey lights (the default look): C (1 - sum (1 - v) D_l / D)
+        for j in range(hs):
+            sj = r0 + j
+            prow = prim[sj]
+            cr = cbuf[0, j]
+            cg = cbuf[1, j]
+            cb = cbuf[2, j]
+            for i in range(ws):
+                si = c0 + i
+                if prow[si] < 0:
+                    continue
+                f = 1.0
+                for k in range(ns):
+                    w = 1.0 - np.float64(sbuf[k, j, i])
+                    if w != 0.0:
+                        f -= w * np.float64(vbuf[kt + k, sj, si])
+                r = np.float64(vbuf[kc, sj, si])
+                g = np.float64(vbuf[kc + 1, sj, si])
+                b = np.float64(vbuf[kc + 2, sj, si])
+                if f != 1.0:
+                    f = max(f, 0.0)
+                    r *= f
+                    g *= f
+                    b *= f
+                cr[i] = r
+                cg[i] = g
+                cb[i] = b
+        return
     if lit and shade == SHADE_VERTEX:
         # Gouraud's finished colour (the default look): one tight loop
         for j in range(hs):

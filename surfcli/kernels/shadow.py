@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from . import kernel
-from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
+from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_COS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
                       S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL, S_UNIT,
                       SHADE_FACE, SMAP_CUBE)
 
@@ -158,14 +158,17 @@ def _pcf_opaque(smaps, off, nu, nv, u, v, d):
 def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
                  sbuf):
     """sbuf[k, j, i] (f4) = the fraction of shadow-casting light k (row k of shadow_info) that
-    reaches drawn sample (r0 + j, c0 + i), from its eye-space position (planes P_POS) and normal
-    (planes P_NORMAL; flat: the face tables' columns P_SHADOW_TERMS - 3..).  One loop over the
-    samples per light, each kind of map its own."""
+    reaches drawn sample (r0 + j, c0 + i), from its eye-space position (planes P_POS) and the
+    cosine between its normal and the direction to the light (planes P_SHADOW_COS, the face
+    tables' columns for flat shading, or from the normal planes P_NORMAL).  A sample whose
+    visible side faces away from the light gets 1: the light adds nothing there anyway.  One
+    loop over the samples per light."""
     ns = prog[P_SHADOWS]
     kx = prog[P_POS]
     kn = prog[P_NORMAL]
     flat = prog[P_SHADE] == SHADE_FACE
-    kt = prog[P_SHADOW_TERMS] - 3
+    kc = prog[P_SHADOW_COS]
+    pixel = kc < 0
     for k in range(ns):
         nu = int(shadow_info[k, S_NU])
         nv = int(shadow_info[k, S_NV])
@@ -211,15 +214,18 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
                 x = np.float64(xr[si])
                 y = np.float64(yr[si])
                 z = np.float64(zr[si])
-                if flat:
-                    f = p >> 1
-                    nx = np.float64(face_f[f, kt])
-                    ny = np.float64(face_f[f, kt + 1])
-                    nz = np.float64(face_f[f, kt + 2])
-                else:
+                nx = 0.0
+                ny = 0.0
+                nz = 0.0
+                c = 1.0
+                if pixel:
                     nx = np.float64(vbuf[kn, sj, si])
                     ny = np.float64(vbuf[kn + 1, sj, si])
                     nz = np.float64(vbuf[kn + 2, sj, si])
+                elif flat:
+                    c = np.float64(face_f[p >> 1, kc + k])
+                else:
+                    c = np.float64(vbuf[kc + k, sj, si])
                 nn = math.sqrt(nx * nx + ny * ny + nz * nz)
                 off = off0
                 lists = lists0
@@ -247,15 +253,22 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
                         lists += face * (nu * nu + 1)
                     d = m
                     texel = texel0 * m
-                    rr = math.sqrt(tx * tx + ty * ty + tz * tz)
-                    c = -(nx * tx + ny * ty + nz * tz) / (rr * nn) if rr * nn > 0.0 else 1.0
+                    if pixel:
+                        rr = math.sqrt(tx * tx + ty * ty + tz * tz)
+                        c = -(nx * tx + ny * ty + nz * tz) / (rr * nn) if rr * nn > 0.0 else 1.0
                 else:
                     u = m00 * x + m01 * y + m02 * z + m03
                     v = m10 * x + m11 * y + m12 * z + m13
                     d = m20 * x + m21 * y + m22 * z + m23
                     texel = texel0
-                    c = (nx * ex + ny * ey + nz * ez) / nn if nn > 0.0 else 1.0
-                c = abs(c)
+                    if pixel:
+                        c = (nx * ex + ny * ey + nz * ez) / nn if nn > 0.0 else 1.0
+                if (p & 1) == 1:
+                    c = -c
+                if not c > 0.0:
+                    srow[i] = 1.0                      # the light does not reach this side
+                    continue
+                c = min(c, 1.0)
                 tan_a = math.sqrt(max(1.0 - c * c, 0.0)) / c if c > 1.0 / SLOPE_CAP else SLOPE_CAP
                 b = texel * (bias0 + slope * tan_a) + eps
                 if simple:

@@ -40,6 +40,7 @@ def parse_args(argv=None):
     ap.add_argument("--mesh", type=Path, default=common.DEFAULT_MESH)
     ap.add_argument("--shade", default="gouraud")
     ap.add_argument("--aa", type=int, default=3)
+    ap.add_argument("--peer-only", action="store_true", help="no peer here: nothing to run")
     ap.add_argument("--out", type=Path, default=common.OUT_DIR, help="where the images are written")
     ap.add_argument("--json", default=None, help="also write the results here")
     return ap.parse_args(argv)
@@ -50,7 +51,7 @@ def main(argv=None) -> dict:
     W, H = common.parse_size(args.size)
     res: dict = {"benchmark": "shadows", "size": f"{W}x{H}", "repeats": args.repeats, "threads": args.threads,
                  "shade": args.shade, "aa": args.aa, "light": LIGHT}
-    surfcli, why = common.import_ours("mesh", "render")
+    surfcli, why = (None, "--peer-only") if args.peer_only else common.import_ours("mesh", "render")
     if surfcli is None:
         common.skip_ours(why)
         res["ours_skipped"] = why

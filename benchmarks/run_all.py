@@ -3,8 +3,8 @@
     python benchmarks/run_all.py [--threads N] [--mesh PATH] [--texture-mesh fuze|capsule|PATH]
                                  [--no-matplotlib-1000] [--peer-only] [--full]
 
-The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill and
-bench_process.
+The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill,
+bench_shadows and bench_process.
 
 Each benchmark runs in its own process (so one's memory or JIT state does not
 affect the next) with modest repeats (``--full``: the scripts' defaults), and
@@ -108,8 +108,20 @@ def texture_rows(texture: dict) -> list[str]:
     return rows
 
 
+def shadow_rows(shadows: dict) -> list[str]:
+    """The table row of bench_shadows: the render with --shadows against the same render without."""
+    if not shadows or "ratio" not in shadows:
+        return []
+    ntri = shadows.get("triangles")
+    size = shadows.get("size", "1920x1080").replace("x", "×")
+    what = (f"Shadows: bunny subdivided 3× ({ntri:,} triangles) + `--floor`, {size}, one directional light, "
+            f"{shadows.get('shade', 'gouraud')}, aa {shadows.get('aa', 3)} — whole `render_mesh` call")
+    return [f"| {what} | {fmt(shadows['shadows_s'] * 1e3, '.0f', ' ms')} | surfcli without `--shadows` "
+            f"| {fmt(shadows['none_s'] * 1e3, '.0f', ' ms')} | {ratio(shadows['none_s'] / shadows['shadows_s'])} | |"]
+
+
 def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: dict | None = None,
-            texture: dict | None = None) -> str:
+            texture: dict | None = None, shadows: dict | None = None) -> str:
     lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
              "|---|---|---|---|---|---|"]
     ntri = raster.get("triangles")
@@ -128,6 +140,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
                      f"| {ratio(raster.get('ratio_call'))} | |")
     lines += phong_rows(phong or {})
     lines += texture_rows(texture or {})
+    lines += shadow_rows(shadows or {})
     if fill:
         fsize = fill.get("size", "1920x1080").replace("x", "×")
         case = "back to front, every layer passes (worst case)" if fill.get("order") == "back_to_front" \
@@ -164,7 +177,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
         f"surfcli {info.get('surfcli', 'n/a')}, commit {info.get('commit', 'n/a')}, run {info['date']}.",
     ]
     skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
-               for d in (raster, phong or {}, texture or {}, fill, proc)
+               for d in (raster, phong or {}, texture or {}, shadows or {}, fill, proc)
                for k, v in d.items() if k.endswith("_skipped")]
     if skipped:
         notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
@@ -186,6 +199,7 @@ def main(argv=None) -> int:
         phong = run_bench("bench_phong.py", modest + common_opts + ["--mesh", str(args.mesh)], tmp)
         texture = run_bench("bench_texture.py", modest + common_opts + ["--mesh", str(args.texture_mesh)], tmp)
         fill = run_bench("bench_fill.py", modest + common_opts, tmp)
+        shadows = run_bench("bench_shadows.py", modest + common_opts + ["--mesh", str(args.mesh)], tmp)
         pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
         popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
             (["--peer-only"] if args.peer_only else [])
@@ -202,7 +216,7 @@ def main(argv=None) -> int:
     if mod is not None:
         info["surfcli"] = getattr(mod, "__version__", "?")
     print("\n\n## Summary (Markdown)\n")
-    print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture))
+    print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture, shadows=shadows))
     return 0
 
 

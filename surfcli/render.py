@@ -599,7 +599,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         lights = _lights(settings, camera, sphere)
         eye, ortho = _eye(camera)
         if settings.shadows:
-            shadow, look.shadow_seconds = _shadow_maps(mesh, camera, settings, lights, used, workers)
+            shadow, look.shadow_seconds = _shadow_maps(mesh, camera, settings, lights, used, workers, sphere)
     if shadow is not None:
         prog.shadow_maps, prog.shadow_index, prog.shadow_info = shadow
         prog.set(K.P_SHADOWS, len(prog.shadow_info))
@@ -804,11 +804,13 @@ def _face_alpha(mesh: Mesh, settings: RenderSettings):
     return out
 
 
-def _shadow_maps(mesh: Mesh, camera: Camera, settings: RenderSettings, lights, used, workers):
+def _shadow_maps(mesh: Mesh, camera: Camera, settings: RenderSettings, lights, used, workers, sphere):
     """The shadow program arrays of the casting lights (see surfcli.shadows.build), or None."""
     from .shadows import build
     t = time.perf_counter()
-    _, scene_radius = bounding_sphere(mesh.vertices)
+    from .shadows import FLOOR_HALF_WIDTH
+    # the scene's size, for the depth tolerance: the object's radius, or the floor's half diagonal
+    scene_radius = sphere[1] * (1.5 * FLOOR_HALF_WIDTH if mesh.extras.get("floor") else 1.0)
     out = build(mesh.vertices, mesh.faces, used, _face_alpha(mesh, settings), lights, camera.view, scene_radius,
                 settings.image_size(), settings.shadow_softness, workers=workers, threads=settings.threads)
     return out, time.perf_counter() - t

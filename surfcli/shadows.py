@@ -40,8 +40,10 @@ EPS = 1e-5                      # of the scene's bounding radius (float32 depths
 
 
 def map_size(width: int, height: int) -> int:
-    """Texels along the longer side of a directional light's map: the image's longer side, 512..4096."""
-    return int(min(max(max(width, height), 512), 4096))
+    """Texels along the longer side of a directional light's map: 3/4 of the image's longer side, 512..4096
+    (the object's footprint seen from the light is about its bounding box, which the camera fits
+    into the picture's shorter side)."""
+    return int(min(max(3 * max(width, height) // 4, 512), 4096))
 
 
 def cube_size(width: int, height: int) -> int:
@@ -128,12 +130,9 @@ def apply(points: np.ndarray, m: np.ndarray, t=0.0) -> np.ndarray:
     render's), float64."""
     p = np.asarray(points, dtype=np.float64)
     m = np.asarray(m, dtype=np.float64).reshape(-1, 3)
-    out = np.empty((len(p), len(m)))
-    for r in range(len(m)):
-        out[:, r] = p[:, 0] * m[r, 0]
-        out[:, r] += p[:, 1] * m[r, 1]
-        out[:, r] += p[:, 2] * m[r, 2]
-    return out + t
+    out = np.einsum("ij,kj->ik", p, m, optimize=False)
+    out += t
+    return out
 
 
 def blocked(depth: np.ndarray) -> np.ndarray:
@@ -180,8 +179,8 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             transparent = None
     opaque_faces = faces if transparent is None else np.ascontiguousarray(faces[~transparent])
     layer_valid = None if transparent is None else transparent.astype(np.uint8)
-    obj = used_object.view(bool) & np.isfinite(vertices).all(axis=1)
-    fin = np.isfinite(vertices).all(axis=1)
+    used_object = np.ascontiguousarray(used_object, dtype=np.uint8)
+    fin = None
 
     maps, index, rows = [], [], []
     n_maps = 0
@@ -211,6 +210,8 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
         if light.kind == "point":
             n = cube_size(width, height)
             P = np.asarray(light.position, dtype=np.float64)
+            if fin is None:
+                fin = np.isfinite(vertices).all(axis=1)
             d_all = np.linalg.norm(vertices[fin] - P, axis=1)
             far = float(d_all.max()) * 1.01 + eps if len(d_all) else 1.0
             near = max(1e-4 * scene_radius, 1e-7 * far)
@@ -260,13 +261,16 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             e = np.asarray(light.direction, dtype=np.float64)
             e = e / np.linalg.norm(e)
             ru, rv = _basis(e)
-            proj_all = apply(vertices, np.array([ru, rv, -e]))
-            pu = proj_all[obj, 0]
-            pv = proj_all[obj, 1]
-            depth_all = proj_all[fin, 2]
-            if len(pu) == 0 or len(depth_all) == 0:
+            # the object's footprint seen from the light, and the whole scene's depth range along it
+            light_view = np.eye(4)
+            light_view[0, :3], light_view[1, :3], light_view[2, :3] = ru, rv, e
+            ext = np.empty(6)
+            kr._view_extents(vertices, used_object, light_view, True, ext)
+            u0, u1, v0, v1 = (float(x) for x in ext[:4])
+            kr._view_extents(vertices, np.ones(len(vertices), dtype=np.uint8), light_view, True, ext)
+            if not (math.isfinite(u0) and math.isfinite(ext[4])):
                 continue
-            u0, u1, v0, v1 = float(pu.min()), float(pu.max()), float(pv.min()), float(pv.max())
+            depth_lo, depth_hi = float(ext[4]), float(ext[5])
             n = map_size(width, height)
             texel = max(u1 - u0, v1 - v0, 1e-12 * scene_radius) / (n - 4)
             nu = -(-(int(math.ceil((u1 - u0) / texel)) + 4) // 4) * 4
@@ -274,8 +278,8 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             u0 -= 2 * texel
             v0 -= 2 * texel
             pad = 0.01 * scene_radius
-            dmin = float(depth_all.min()) - pad
-            dmax = float(depth_all.max()) + pad
+            dmin = depth_lo - pad
+            dmax = depth_hi + pad
             # world -> (u texels, v texels, depth from dmin)
             L = np.zeros((3, 4))
             L[0, :3], L[0, 3] = ru / texel, -u0 / texel

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from surfcli.cli import cli
 from surfcli.mesh import Mesh
-from surfcli.render import BudgetError, RenderSettings, make_plan, render
+from surfcli.render import BudgetError, RenderSettings, make_plan, max_planes, render
 from surfcli.shading import parse_light
 
 N = 160
@@ -224,10 +224,12 @@ def test_the_budget_counts_the_shadow_maps():
     assert plan.bytes() >= plain + 4_000_000
     mesh = join(uv_sphere(C, R, 12, 24))
     big = (2000, 1500)
-    budget = make_plan(RenderSettings(size=big, aa=1), mesh.n_vertices, mesh.n_faces, 9).bytes() + (8 << 20)
-    render(mesh, RenderSettings(size=big, aa=1, max_memory=budget, shade="phong"))
+    plain = RenderSettings(size=big, aa=1, shade="phong")
+    budget = make_plan(plain, mesh.n_vertices, mesh.n_faces, max_planes(plain)).bytes() + (1 << 20)
+    lamp = [parse_light("point pos=0,0,9 space=world")]          # a cube map: 6 faces of 2048 x 2048
+    render(mesh, RenderSettings(size=big, aa=1, max_memory=budget, shade="phong", lights=lamp))
     with pytest.raises(BudgetError):
-        render(mesh, RenderSettings(size=big, aa=1, max_memory=budget, shade="phong", shadows=True))
+        render(mesh, RenderSettings(size=big, aa=1, max_memory=budget, shade="phong", lights=lamp, shadows=True))
 
 
 @pytest.mark.parametrize("bad", ["-1", "90", "nan", "soft"])

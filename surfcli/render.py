@@ -623,8 +623,10 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             return np.concatenate(tf, axis=1), np.concatenate(tb, axis=1)
 
         def cosines(points, normals):
-            """(k, L) float32: <n, e> of each shadowed light at points (outer normals n)."""
-            return np.stack([_cosine(points, normals, lights[li]) for li in cast], axis=1).astype(np.float32)
+            """(k, L) float32: each shadowed light's bias at points, signed as <n, e> (outer normals n)."""
+            from .shadows import vertex_bias
+            return np.stack([vertex_bias(points, _cosine(points, normals, lights[li]), row, camera.view)
+                             for li, row in zip(cast, prog.shadow_info)], axis=1).astype(np.float32)
 
         def ratios(normals, prelit):
             """Each shadowed light's share D_l / D of the diffuse light at the vertices, both sides, or None

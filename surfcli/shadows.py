@@ -34,6 +34,7 @@ FLOOR_HALF_WIDTH = 2.5          # bounding radii from the object's centre to the
 FLOOR_CELLS = 16                # the floor is a FLOOR_CELLS x FLOOR_CELLS grid (Gouraud lights its vertices)
 DEFAULT_FLOOR_COLOR = (0.85, 0.85, 0.85)
 MAX_SOFTNESS = 45.0             # degrees
+SLOPE_CAP = 200.0               # as surfcli.kernels.shadow.SLOPE_CAP
 BIAS = 1.0                      # texels, plus SLOPE tan(angle to the light) texels (see kernels.shadow)
 SLOPE = 2.0
 EPS = 1e-5                      # of the scene's bounding radius (float32 depths and positions)
@@ -133,6 +134,23 @@ def apply(points: np.ndarray, m: np.ndarray, t=0.0) -> np.ndarray:
     out = np.einsum("ij,kj->ik", p, m, optimize=False)
     out += t
     return out
+
+
+def vertex_bias(points, cosine, row, view) -> np.ndarray:
+    """(k,) float32: the slope-scaled bias of shadow_info row `row` at points (world) whose normals
+    make `cosine` with the direction to the light, signed as the cosine (<= 0: facing away), in
+    the map's depth units: what :func:`surfcli.kernels.shadow._shadow_pass` computes per sample from
+    a normal, made once per vertex (a point light's texel taken at the distance to the lamp, at
+    least the depth along any cube face's axis)."""
+    from .kernels import program as K
+    c = np.clip(np.abs(cosine), 1.0 / SLOPE_CAP, 1.0)
+    tan_a = np.sqrt(np.maximum(1.0 - c * c, 0.0)) / c
+    texel = row[K.S_TEXEL]
+    if row[K.S_KIND] == K.SMAP_CUBE:
+        lamp = np.linalg.solve(view[:3, :3], row[K.S_M:K.S_M + 3] - view[:3, 3])      # eye -> world
+        texel = texel * np.linalg.norm(np.asarray(points, dtype=np.float64) - lamp, axis=1)
+    b = texel * (row[K.S_BIAS] + row[K.S_SLOPE] * tan_a) + row[K.S_EPS]
+    return np.where(cosine > 0, b, -b).astype(np.float32)
 
 
 def blocked(depth: np.ndarray) -> np.ndarray:

@@ -195,6 +195,20 @@ def _span_varying(i0, i1, c, dc, wrow, mrow, vbuf, k, jl):
 
 
 @kernel
+def _span_extra(i0, i1, c, dc, wrow, prim, pid, vbuf, k, jl):
+    """Varying plane k: (c + i dc) * wrow[i] written in row jl where prim holds pid, i in [i0, i1)
+    (the arithmetic of :func:`_span_varying`, masked by the primitive id: an extra plane)."""
+    w = wrow[i0:i1]
+    p = prim[jl, i0:i1]
+    v = vbuf[k, jl, i0:i1]
+    b = c + i0 * dc
+    for q in range(i1 - i0):
+        x = np.float32((b + q * dc) * w[q])
+        o = v[q]
+        v[q] = x if p[q] == pid else o
+
+
+@kernel
 def _span_deriv(i0, i1, a_di, w_di, a_dj, w_dj, wrow, mrow, vbuf, k, kx, jl):
     """The screen derivatives of a varying a = A / Wq (A, Wq linear in the sample position) at
     columns [i0, i1) where mrow is set: da/dx = (dA/dx - a dWq/dx) / Wq, the same for y;
@@ -651,13 +665,10 @@ def _fill_tile(lo, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var
                     # the extra planes where this triangle was drawn (its id is there now:
                     # no other triangle, nor piece of this one, drew the sample in this row)
                     wc = wr - lbx0 * w_di
-                    prow = prim[jl]
                     for i in range(i0, i1):
-                        if prow[i] != pid:
-                            continue
-                        wi = 1.0 / (wc + i * w_di)
-                        for k in range(K, KA):
-                            vbuf[k + XB, jl, i] = np.float32((a_row[k] - lbx0 * a_di[k] + i * a_di[k]) * wi)
+                        wrow[i] = 1.0 / (wc + i * w_di)
+                    for k in range(K, KA):
+                        _span_extra(i0, i1, a_row[k] - lbx0 * a_di[k], a_di[k], wrow, prim, pid, vbuf, k + XB, jl)
             e0r += B0 * SUBPIXEL
             e1r += B1 * SUBPIXEL
             e2r += B2 * SUBPIXEL

@@ -38,8 +38,9 @@ P_SHADOW_TERMS = 18  # Gouraud: varying plane of the first shadowed light's own 
                     # lit colour C_l, or D_l; 6: D_l, S_l; 1 with P_SHADOW_RATIO); flat: the face tables' column
 P_EXTRA = 19        # varying planes after the derivative planes (see surfcli.kernels.fill._fill_tile)
 P_FLOOR = 20        # the first this many drawn faces are the floor (base colour U_FLOOR with a colour map)
-P_SHADOW_COS = 21   # Gouraud: varying plane of the first shadowed light's cosine <n, e> (one per light);
-                    # flat: the face tables' column of them; -1: from the normal planes P_NORMAL (Phong)
+P_SHADOW_COS = 21   # Gouraud: varying plane of the first shadowed light's bias, signed as the cosine
+                    # <n, e> (one per light, see surfcli.shadows.vertex_bias); flat: the face tables'
+                    # column of them; -1: from the normal planes P_NORMAL (Phong)
 P_SHADOW_RATIO = 22  # 1: each light's term is one plane, its share D_l / D of the finished colour (grey
                     # lights, no specular), so that the colour becomes C (1 - sum (1 - v_l) D_l / D)
 PROG_SIZE = 23

@@ -159,8 +159,9 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
                  sbuf):
     """sbuf[k, j, i] (f4) = the fraction of shadow-casting light k (row k of shadow_info) that
     reaches drawn sample (r0 + j, c0 + i), from its eye-space position (planes P_POS) and the
-    cosine between its normal and the direction to the light (planes P_SHADOW_COS, the face
-    tables' columns for flat shading, or from the normal planes P_NORMAL).  A sample whose
+    cosine between its normal and the direction to the light (from the normal planes P_NORMAL),
+    or the bias that cosine gives, signed as the cosine (planes P_SHADOW_COS, the face tables'
+    columns for flat shading: computed at the vertices or faces by surfcli.shadows.vertex_bias).  A sample whose
     visible side faces away from the light gets 1: the light adds nothing there anyway.  One
     loop over the samples per light."""
     ns = prog[P_SHADOWS]
@@ -268,9 +269,14 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
                 if not c > 0.0:
                     srow[i] = 1.0                      # the light does not reach this side
                     continue
-                c = min(c, 1.0)
-                tan_a = math.sqrt(max(1.0 - c * c, 0.0)) / c if c > 1.0 / SLOPE_CAP else SLOPE_CAP
-                b = texel * (bias0 + slope * tan_a) + eps
+                if pixel:
+                    c = min(c, 1.0)
+                    tan_a = math.sqrt(max(1.0 - c * c, 0.0)) / c if c > 1.0 / SLOPE_CAP else SLOPE_CAP
+                    b = texel * (bias0 + slope * tan_a) + eps
+                else:
+                    # the planes carry the bias itself (signed as the cosine), made at the vertices
+                    b = c
+                    tan_a = max((b - eps) / (texel * slope) - bias0 / slope, 0.0)
                 if simple:
                     srow[i] = _pcf_opaque(shadow_maps, off, nu, nv, u, v, d - b)
                 elif soft > 0.0:

@@ -410,7 +410,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         mesh, n_floor, nv_floor = add_floor(mesh, used, sphere, settings.floor_color or _floor_default())
         used = np.concatenate([used, np.zeros(nv_floor, dtype=np.uint8)])
         if settings.camera is None:
-            camera = _fit_depth(camera, mesh.vertices)     # the framing is the object's; the depth range the floor's too
+            # the framing is the object's; the depth range takes in the floor too
+            camera = _fit_depth(camera, mesh.vertices[mesh.n_vertices - nv_floor:])
     if settings.shadows and surface and settings.shade != "none":
         from .shadows import planned_maps
         shadow_maps = planned_maps(settings, _lights(settings, camera, sphere))
@@ -468,8 +469,8 @@ FLOOR_FACES = 2 * 16 * 16
 
 
 def _fit_depth(camera: Camera, points: np.ndarray) -> Camera:
-    """The camera with its near and far planes moved out to take in every finite point (the floor),
-    its window unchanged (a perspective near plane no nearer than 1/20 of the object's)."""
+    """The camera with its near and far planes moved out (never in) to take in every finite point
+    (the floor's), its window unchanged (a perspective near plane no nearer than 1/20 of the object's)."""
     p = camera.projection.copy()
     v = camera.view
     pts = points[np.isfinite(points).all(axis=1)]

@@ -37,3 +37,8 @@ surfcli render meshes/fuze.obj --shade phong $S -o render-fuze.png
 surfcli render meshes/capsule.obj --azimuth 30 --elevation 15 $S -o render-capsule.png
 surfcli render meshes/Duck.glb --shade phong $S -o render-duck-texture.png
 surfcli plot "sin(x)*cos(y)" --texture meshes/capsule0.jpg --shade phong $S -o plot-texture.png
+# shadows and the floor (issue 10)
+L="directional dir=1,-0.6,1.3 space=world"
+surfcli render meshes/bunny.ply --floor --shadows --light "$L" $S -o shadows-bunny.png
+surfcli render meshes/bunny.ply --floor --shadows --light "$L" --shadow-softness 4 $S -o shadows-bunny-soft.png
+surfcli param "$T" "$T2" "$T3" $TR --floor --shadows --shade phong --light "point pos=1,-1.5,4.5 space=world" --zoom 0.7 $S -o shadows-torus-point.png

@@ -159,6 +159,12 @@ def wrapper_scenario():
     for shade, cull in (("gouraud", "none"), ("flat", "back"), ("none", "front"), ("phong", "none")):
         render(graph("sin(x)*cos(y)", grid=(30, 30)), RenderSettings(size=(40, 30), shade=shade, cull=cull))
     render(graph("x*y", grid=(9, 9)), RenderSettings(size=(40, 30), style="surface+lines", colormap="viridis"))
+    # shadows: an orthographic and a cube map, with transparent casters' lists
+    from surfcli.shading import parse_light
+    g = graph("sin(x)*cos(y)", grid=(9, 9))
+    g = g.with_(extras={**g.extras, "face_alpha": np.full(len(g.faces), 0.5, np.float32)})
+    render(g, RenderSettings(size=(40, 30), shadows=True, floor=True,
+                             lights=[parse_light("directional dir=1,1,1"), parse_light("point pos=0,0,3")]))
     clip, faces, var_f, var_b = random_scene(3)
     rasterize(clip, faces, 30, 20, var_f, var_b, count=True)
     rasterize(clip, faces, 30, 20, depth_test=False, threads=1)

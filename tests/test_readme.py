@@ -56,7 +56,7 @@ def test_timings_the_readme_lists_are_the_ones_printed(tmp_path):
     row = next(line for line in README.splitlines() if line.startswith("| `--timings`"))
     listed = {name for name in re.findall(r"`([a-z-]+)`", row.split("|")[2]) if not name.startswith("--")}
     printed = set()
-    for args in (["plot", "x", "--depth-out", tmp_path / "d.npy"], ["render", SHARED / "torus.STL"]):
+    for args in (["plot", "x", "--depth-out", tmp_path / "d.npy"], ["render", SHARED / "torus.STL", "--shadows"]):
         res = CliRunner().invoke(cli, [str(a) for a in args] + ["--size", "40x30", "--timings", "-o",
                                                                  str(tmp_path / "o.png")])
         assert res.exit_code == 0, res.output

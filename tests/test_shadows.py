@@ -250,3 +250,38 @@ def test_cli_shadows_floor_and_softness(tmp_path):
     assert out.exists()
     res = CliRunner().invoke(cli, ["plot", "x", "--floor-color", "nope", "-o", str(tmp_path / "b.png")])
     assert res.exit_code == 2 and "Traceback" not in res.output
+
+
+@pytest.mark.parametrize("shade", ["gouraud", "flat", "phong"])
+@pytest.mark.parametrize("base", ["map", "texture", "vertex"])
+def test_per_sample_base_colours_keep_their_bits_where_unshadowed(shade, base):
+    # the split paths (D and S interpolated, a colour map, a texture): a plate over a plane; the
+    # plane away from the plate's shadow is as without shadows, the shadow is darker
+    from surfcli.texture import Texture
+    light = "directional 0.7 dir=0.5,0.2,1 space=world"
+    mesh = join(plane(half=3.0, cells=6), plane(half=0.7, z=1.0, cells=2))
+    extra = {}
+    if base == "map":
+        extra["colormap"] = "viridis"
+    elif base == "texture":
+        rng = np.random.default_rng(1)
+        extra["texture"] = Texture(rng.integers(0, 255, (16, 16, 4), dtype=np.uint8))
+        mesh = mesh.with_(uv=(mesh.vertices[:, :2] / 6 + 0.5).astype(np.float32))
+    else:
+        rng = np.random.default_rng(2)
+        mesh = mesh.with_(colors=rng.integers(0, 255, (len(mesh.vertices), 4), dtype=np.uint8))
+    a, b = settings(light, shade=shade, **extra), settings(light, shadows=False, shade=shade, **extra)
+    a.color = b.color = None
+    on, off = render(mesh, a), render(mesh, b)
+    pts = ground_points(on)
+    # the plate's shadow on z = 0: the plate moved by -1 along the light's direction (0.5, 0.2)
+    sx, sy = pts[..., 0] + 0.5, pts[..., 1] + 0.2
+    shadow = (np.abs(sx) < 0.7) & (np.abs(sy) < 0.7)
+    plate = (np.abs(pts[..., 0]) < 0.7 + 0.1) & (np.abs(pts[..., 1]) < 0.7 + 0.1)
+    pixel = 2.0 / (on.camera.projection[0, 0] * N)
+    near = (np.abs(sx) < 0.7 + 2 * pixel) & (np.abs(sy) < 0.7 + 2 * pixel)
+    away = ~near & ~plate
+    assert np.array_equal(on.color[away], off.color[away])
+    inside = shadow & ~plate & (np.abs(sx) < 0.7 - 2 * pixel) & (np.abs(sy) < 0.7 - 2 * pixel)
+    assert inside.sum() > 50
+    assert (on.color[inside].astype(int).sum(-1) < off.color[inside].astype(int).sum(-1)).mean() > 0.95

@@ -43,7 +43,10 @@ P_SHADOW_COS = 21   # Gouraud: varying plane of the first shadowed light's bias,
                     # column of them; -1: from the normal planes P_NORMAL (Phong)
 P_SHADOW_RATIO = 22  # 1: each light's term is one plane, its share D_l / D of the finished colour (grey
                     # lights, no specular), so that the colour becomes C (1 - sum (1 - v_l) D_l / D)
-PROG_SIZE = 23
+P_SHADOW_MAPPED = 23  # 1: Gouraud's planes P_POS hold, per shadowed light, the sample's map position and
+                    # its depth less the bias (u, v, d - b), interpolated from the vertices (orthographic
+                    # maps without transparent casters or softness), instead of the eye position
+PROG_SIZE = 24
 
 SHADE_NONE = 0      # c0 as it is
 SHADE_VERTEX = 1    # Gouraud: colours (or D and S) interpolated from the vertices

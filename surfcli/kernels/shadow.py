@@ -38,7 +38,8 @@ import math
 import numpy as np
 
 from . import kernel
-from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_COS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
+from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_COS, P_SHADOW_MAPPED, P_SHADOW_RATIO,
+                      P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
                       S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL, S_UNIT,
                       SHADE_FACE, SMAP_CUBE)
 
@@ -170,6 +171,9 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
     flat = prog[P_SHADE] == SHADE_FACE
     kc = prog[P_SHADOW_COS]
     pixel = kc < 0
+    if prog[P_SHADOW_MAPPED] == 1:
+        _mapped_pass(prim, vbuf, prog, shadow_maps, shadow_info, r0, c0, hs, ws, sbuf)
+        return
     for k in range(ns):
         nu = int(shadow_info[k, S_NU])
         nv = int(shadow_info[k, S_NV])
@@ -285,6 +289,38 @@ def _shadow_pass(prim, vbuf, prog, face_f, face_b, shadow_maps, shadow_index, sh
                                     texel, lists, data, shadow_index)
                 else:
                     srow[i] = _pcf(shadow_maps, off, nu, nv, u, v, d - b, lists, data, shadow_index)
+
+
+@kernel
+def _mapped_pass(prim, vbuf, prog, shadow_maps, shadow_info, r0, c0, hs, ws, sbuf):
+    """:func:`_shadow_pass` for P_SHADOW_MAPPED: the planes hold each light's map position and
+    depth less the bias (orthographic, hard, opaque maps); with P_SHADOW_RATIO a light whose
+    share of the colour is 0 at the sample (it faces away) is not looked up."""
+    ns = prog[P_SHADOWS]
+    kx = prog[P_POS]
+    kt = prog[P_SHADOW_TERMS]
+    ratio = prog[P_SHADOW_RATIO] == 1
+    for k in range(ns):
+        nu = int(shadow_info[k, S_NU])
+        nv = int(shadow_info[k, S_NV])
+        off = int(shadow_info[k, S_OFFSET])
+        for j in range(hs):
+            sj = r0 + j
+            prow = prim[sj]
+            ur = vbuf[kx + 3 * k, sj]
+            vr = vbuf[kx + 3 * k + 1, sj]
+            dr = vbuf[kx + 3 * k + 2, sj]
+            qr = vbuf[kt + k, sj]
+            srow = sbuf[k, j]
+            for i in range(ws):
+                si = c0 + i
+                if prow[si] < 0:
+                    continue
+                if ratio and not qr[si] > 0.0:
+                    srow[i] = 1.0
+                    continue
+                srow[i] = _pcf_opaque(shadow_maps, off, nu, nv, np.float64(ur[si]), np.float64(vr[si]),
+                                      np.float64(dr[si]))
 
 
 @kernel

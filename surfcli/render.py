@@ -609,7 +609,9 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         cast = [int(i) for i in prog.shadow_info[:, K.S_LIGHT]]
         v = camera.view
         from .shadows import apply
-        eye_pos = apply(mesh.vertices, v[:3, :3], v[:3, 3]).astype(np.float32)
+
+        def eye_positions():
+            return apply(mesh.vertices, v[:3, :3], v[:3, 3]).astype(np.float32)
 
         def own_terms(points, normals, ff, fb, split, prelit=(False, False)):
             """Each shadowed light's own terms at points (C_l, or D_l [S_l]), both sides, concatenated."""
@@ -701,7 +703,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
                 if uvd is not None:
                     _vertex_extras(look, prog, 3, 0, uvd, None, tf, tb)
                 else:
-                    _vertex_extras(look, prog, 3, 0, eye_pos, cosines(mesh.vertices, normals), tf, tb)
+                    _vertex_extras(look, prog, 3, 0, eye_positions(), cosines(mesh.vertices, normals), tf, tb)
             return look
         prog.set(K.P_LIGHT, nb)
         if ks == 0:
@@ -714,7 +716,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         look.var_b = np.ascontiguousarray(np.concatenate(base_planes_b, axis=1), dtype=np.float32)
         if shadow is not None:
             tf, tb = own_terms(mesh.vertices, normals, front, back, True)
-            _vertex_extras(look, prog, look.var_f.shape[1], look.derivatives, eye_pos,
+            _vertex_extras(look, prog, look.var_f.shape[1], look.derivatives, eye_positions(),
                            cosines(mesh.vertices, normals), tf, tb)
     elif shade == "flat":
         prog.set(K.P_SHADE, K.SHADE_FACE)
@@ -741,7 +743,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             prog.face_b = np.ascontiguousarray(np.concatenate([lit[1], nrm, tb], axis=1), dtype=np.float32)
             k0 = sum(p.shape[1] for p in base_planes)
             lead = (np.concatenate(base_planes, axis=1) if base_planes else np.zeros((n, 0)))
-            look.var_f = np.ascontiguousarray(np.concatenate([lead, eye_pos], axis=1), dtype=np.float32)
+            look.var_f = np.ascontiguousarray(np.concatenate([lead, eye_positions()], axis=1), dtype=np.float32)
             look.var_b = look.var_f
             look.extra = 3
             prog.set(K.P_EXTRA, 3)

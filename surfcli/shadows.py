@@ -41,10 +41,11 @@ EPS = 1e-5                      # of the scene's bounding radius (float32 depths
 
 
 def map_size(width: int, height: int) -> int:
-    """Texels along the longer side of a directional light's map: 3/4 of the image's longer side, 512..4096
-    (the object's footprint seen from the light is about its bounding box, which the camera fits
-    into the picture's shorter side)."""
-    return int(min(max(3 * max(width, height) // 4, 512), 4096))
+    """Texels along the longer side of a directional light's map: half the image's longer side, 512..4096.
+    The object's footprint seen from the light is about its bounding box, which the default camera
+    fits into the picture's shorter side: at 16:9 a texel is then about a pixel, and the bilinear
+    filter puts a hard shadow's outline within half a texel of the exact one."""
+    return int(min(max(max(width, height) // 2, 512), 4096))
 
 
 def cube_size(width: int, height: int) -> int:
@@ -199,6 +200,7 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
     layer_valid = None if transparent is None else transparent.astype(np.uint8)
     used_object = np.ascontiguousarray(used_object, dtype=np.uint8)
     fin = None
+    others = None
 
     maps, index, rows = [], [], []
     n_maps = 0
@@ -285,10 +287,15 @@ def build(vertices, faces, used_object, face_alpha, lights, view, scene_radius, 
             ext = np.empty(6)
             kr._view_extents(vertices, used_object, light_view, True, ext)
             u0, u1, v0, v1 = (float(x) for x in ext[:4])
-            kr._view_extents(vertices, np.ones(len(vertices), dtype=np.uint8), light_view, True, ext)
-            if not (math.isfinite(u0) and math.isfinite(ext[4])):
-                continue
             depth_lo, depth_hi = float(ext[4]), float(ext[5])
+            if others is None:                     # the rest (the floor): a few vertices
+                others = vertices[used_object == 0]
+                others = others[np.isfinite(others).all(axis=1)]
+            if len(others):
+                d_rest = -(others @ e)
+                depth_lo, depth_hi = min(depth_lo, float(d_rest.min())), max(depth_hi, float(d_rest.max()))
+            if not (math.isfinite(u0) and math.isfinite(depth_lo)):
+                continue
             n = map_size(width, height)
             texel = max(u1 - u0, v1 - v0, 1e-12 * scene_radius) / (n - 4)
             nu = -(-(int(math.ceil((u1 - u0) / texel)) + 4) // 4) * 4

@@ -569,6 +569,10 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     n = mesh.n_vertices
     look = Look(prog)
     shade = settings.shade
+    floor = mesh.extras.get("floor")
+    if floor is not None:                              # the floor's faces come first (see add_floor)
+        prog.set(K.P_FLOOR, floor[0])
+        prog.color(K.U_FLOOR, rgb(settings.floor_color if settings.floor_color is not None else _floor_default()))
     prelit = prelit_sides(mesh, settings)
     kind = _base_kind(mesh, settings, front, back)
     look.base = kind
@@ -880,6 +884,12 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
     if settings.texture is not None and not isinstance(settings.texture, str):
         materials = [(np.ones(4), settings.texture)]     # --texture IMAGE: one texture, white material
         face_mat = np.zeros(1, dtype=np.int32)
+        floor = mesh.extras.get("floor")
+        if floor is not None:                            # the floor: an untextured material of its colour
+            fc = rgb(settings.floor_color if settings.floor_color is not None else _floor_default())
+            materials.append((np.append(fc, 1.0), None))
+            face_mat = np.zeros(mesh.n_faces, dtype=np.int32)
+            face_mat[:floor[0]] = 1
     else:
         off = isinstance(settings.texture, str)           # --texture none: the materials' colours only
         materials = [(np.asarray(m.color, dtype=np.float64), None if off else m.texture) for m in mesh.materials]

@@ -285,3 +285,18 @@ def test_per_sample_base_colours_keep_their_bits_where_unshadowed(shade, base):
     inside = shadow & ~plate & (np.abs(sx) < 0.7 - 2 * pixel) & (np.abs(sy) < 0.7 - 2 * pixel)
     assert inside.sum() > 50
     assert (on.color[inside].astype(int).sum(-1) < off.color[inside].astype(int).sum(-1)).mean() > 0.95
+
+
+@pytest.mark.parametrize("base", ["map", "texture", "const"])
+@pytest.mark.parametrize("shade", ["gouraud", "phong"])
+def test_the_floor_keeps_its_colour_under_colour_maps_and_textures(base, shade):
+    from surfcli.texture import Texture
+    mesh = join(plane(half=1.0, z=0.5, cells=4))
+    mesh = mesh.with_(uv=(mesh.vertices[:, :2] / 2 + 0.5).astype(np.float32))
+    extra = {"colormap": "viridis"} if base == "map" else {}
+    if base == "texture":
+        extra["texture"] = Texture(np.full((4, 4, 4), 255, np.uint8))
+    frame = render(mesh, RenderSettings(size=(120, 90), aa=1, shade=shade, floor=True, floor_color=(1, 0, 0),
+                                        zoom=0.5, lights=[parse_light("ambient 1")], **extra))
+    red = (frame.color[..., 0] > 200) & (frame.color[..., 1] < 30) & (frame.color[..., 2] < 30)
+    assert red.sum() > 1000, red.sum()

@@ -108,15 +108,22 @@ def boundary_near(points, light_kind, vec, pixel):
     return near
 
 
+@pytest.mark.parametrize("shade", ["phong", "gouraud"])
 @pytest.mark.parametrize("light_kind, vec", [("directional", np.array([0.4, 0.2, 1.0])),
-                                              ("point", np.array([1.2, 0.9, 7.0]))])
-def test_sphere_shadow_is_the_analytic_outline_within_a_pixel(light_kind, vec):
+                                              ("point", np.array([1.2, 0.9, 7.0])),
+                                              ("parallel-point", np.array([-0.3, 0.5, 1.0]))])
+def test_sphere_shadow_is_the_analytic_outline_within_a_pixel(light_kind, vec, shade):
     mesh = join(plane(), uv_sphere(C, R))
-    key = "dir" if light_kind == "directional" else "pos"
-    i0 = 0.7 if light_kind == "directional" else 0.7 * float(vec @ vec)     # about 0.7 on the ground
-    light = f"{light_kind} {i0} {key}={vec[0]},{vec[1]},{vec[2]} space=world"
-    on = render(mesh, settings(light))
-    off = render(mesh, settings(light, shadows=False))
+    if light_kind == "point":
+        light = f"point {0.7 * float(vec @ vec)} pos={vec[0]},{vec[1]},{vec[2]} space=world"
+    elif light_kind == "parallel-point":
+        e = vec / np.linalg.norm(vec)                       # the lighting plane 8 units up the light
+        light = f"parallel-point {0.7 * 64} dir={vec[0]},{vec[1]},{vec[2]} at={8 * e[0]},{8 * e[1]},{8 * e[2]} " \
+                "space=world"
+    else:
+        light = f"directional 0.7 dir={vec[0]},{vec[1]},{vec[2]} space=world"
+    on = render(mesh, settings(light, shade=shade))
+    off = render(mesh, settings(light, shadows=False, shade=shade))
     pts = ground_points(on)
     pixel = 2.0 / (on.camera.projection[0, 0] * N)
     ground = np.hypot(pts[..., 0] - C[0], pts[..., 1] - C[1]) > R + 2 * pixel    # not under the sphere

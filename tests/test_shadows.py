@@ -307,3 +307,24 @@ def test_the_floor_keeps_its_colour_under_colour_maps_and_textures(base, shade):
                                         zoom=0.5, lights=[parse_light("ambient 1")], **extra))
     red = (frame.color[..., 0] > 200) & (frame.color[..., 1] < 30) & (frame.color[..., 2] < 30)
     assert red.sum() > 1000, red.sum()
+
+
+def test_softness_widens_the_penumbra_with_the_distance_to_the_caster():
+    vec = np.array([0.4, 0.2, 1.0])
+    light = f"directional 0.7 dir={vec[0]},{vec[1]},{vec[2]} space=world"
+    mesh = join(plane(), uv_sphere(C, R))
+    hard = render(mesh, settings(light)).color[..., 0].astype(int)
+    soft = render(mesh, settings(light, shadow_softness=3.0)).color[..., 0].astype(int)
+    off = render(mesh, settings(light, shadows=False))
+    pts = ground_points(off)
+    pixel = 2.0 / (off.camera.projection[0, 0] * N)
+    ground = np.hypot(pts[..., 0] - C[0], pts[..., 1] - C[1]) > R + 2 * pixel
+    lit = off.color[..., 0].astype(int)
+    between = lambda im: ground & (im > 64 + 2) & (im < lit - 2)
+    assert between(soft).sum() > 3 * between(hard).sum()
+    # the penumbra a 3-degree light casts from 2.5 units up is about 2 x 2.5 tan(3) = 0.26 units wide:
+    # far outside it the ground is lit exactly as without shadows, far inside it gets the ambient only
+    near = boundary_near(pts, "directional", vec, 0.3) | boundary_near(pts, "directional", vec, 0.15)
+    truth = in_shadow(pts, "directional", vec)
+    assert np.array_equal(soft[ground & ~truth & ~near], lit[ground & ~truth & ~near])
+    assert np.all(soft[ground & truth & ~near] == 64)

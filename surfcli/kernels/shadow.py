@@ -24,7 +24,8 @@ never from its screen position, so that any buffer of samples can be shaded.
 * Softness (S_SOFT = tan r, r the light's angular radius): the blockers'
   mean depth z_b is found in a search region, and the filter then covers the
   penumbra an area light of that radius would cast, (d - z_b) tan r either
-  way (as PCSS does).
+  way (as PCSS does), each with a disc of taps turned by an angle hashed from
+  the map position (a fine noise instead of steps).
 * Transparent casters: each texel has a list of the transparent fragments,
   nearest first, with the transmission after each (the product of (1 - alpha)
   of it and those before): a tap's light is multiplied by the transmission of
@@ -45,6 +46,7 @@ from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_COS, P_SHAD
 
 SLOPE_CAP = 200.0          # tan a at most this (a receiver within 0.3 degrees of grazing)
 SEARCH_CAP = 24.0          # the softness's blocker search and filter reach at most this many texels
+SOFT_TAPS = 16             # taps of the softness's blocker search and of its filter: a turned spiral disc
 _CUBE = np.array(CUBE_FACES, dtype=np.float64)      # (6, 3, 3): each face's axis F, right R and up U
 
 
@@ -103,29 +105,35 @@ def _soft(smaps, off, nu, nv, u, v, d, b, slope_b, dn, unit, soft, texel, lists,
     reach = min(dn * soft / texel, SEARCH_CAP)
     if reach < 1.0:
         return _pcf(smaps, off, nu, nv, u, v, d - b, lists, data, sindex)
+    # the taps: a disc of SOFT_TAPS points (golden-angle spiral), turned by an angle hashed from
+    # the map position, so that the filter's steps become a fine noise the supersampling averages
+    h = math.sin(u * 12.9898 + v * 78.233) * 43758.5453
+    turn = (h - math.floor(h)) * 6.283185307179586
     n = 0
     zsum = 0.0
-    for a in range(-2, 3):
-        for c in range(-2, 3):
-            iu = int(math.floor(u + a * 0.5 * reach))
-            iv = int(math.floor(v + c * 0.5 * reach))
-            if iu < 0 or iv < 0 or iu >= nu or iv >= nv:
-                continue
-            z = np.float64(smaps[off + _block(nu, iu, iv)])
-            if z < d - b - slope_b * reach:
-                n += 1
-                zsum += z
+    for k in range(SOFT_TAPS):
+        rad = math.sqrt((k + 0.5) / SOFT_TAPS) * reach
+        ang = turn + k * 2.399963229728653
+        iu = int(math.floor(u + rad * math.cos(ang)))
+        iv = int(math.floor(v + rad * math.sin(ang)))
+        if iu < 0 or iv < 0 or iu >= nu or iv >= nv:
+            continue
+        z = np.float64(smaps[off + _block(nu, iu, iv)])
+        if z < d - b - slope_b * rad:
+            n += 1
+            zsum += z
     if n == 0:
         return 1.0
     r = min((d - zsum / n) * unit * soft / texel, SEARCH_CAP)
     if r < 1.0:
         return _pcf(smaps, off, nu, nv, u, v, d - b, lists, data, sindex)
-    bb = b + slope_b * r
     total = 0.0
-    for a in range(-2, 3):
-        for c in range(-2, 3):
-            total += _pcf(smaps, off, nu, nv, u + a * 0.5 * r, v + c * 0.5 * r, d - bb, lists, data, sindex)
-    return total * (1.0 / 25.0)
+    for k in range(SOFT_TAPS):
+        rad = math.sqrt((k + 0.5) / SOFT_TAPS) * r
+        ang = turn + k * 2.399963229728653
+        total += _pcf(smaps, off, nu, nv, u + rad * math.cos(ang), v + rad * math.sin(ang),
+                      d - b - slope_b * rad, lists, data, sindex)
+    return total * (1.0 / SOFT_TAPS)
 
 
 @kernel(inline=True)

@@ -696,6 +696,9 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             prog.set(K.P_COLOR, 0)
             look.var_f, look.var_b = lit_f, lit_b
             look.vertex_colors, look.back_vertex_colors = lit_f, lit_b
+            if shadow is not None and _mapped_vertices(look, prog, mesh, normals, lights, camera, ks,
+                                                       prelit_sides(mesh, settings), workers):
+                return look
             if shadow is not None:
                 share = ratios(normals, prelit_sides(mesh, settings))
                 if share is not None:
@@ -790,6 +793,50 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             k = look.var_f.shape[1] - look.extra
             prog.set(K.P_DUV, k)                         # ds/dx, ds/dy, dt/dx, dt/dy after the varyings
     return look
+
+
+def _mapped_vertices(look: Look, prog, mesh: Mesh, normals, lights, camera: Camera, ks: float, prelit,
+                     workers) -> bool:
+    """Gouraud's finished colours with shadows, in one kernel (surfcli.kernels.shadow._shadow_vertices),
+    when every light is grey, there is no specular term and every map is orthographic, hard and opaque
+    (P_SHADOW_MAPPED, P_SHADOW_RATIO): each vertex carries each light's (u, v, d - bias) and its share of
+    the colour.  False (nothing done) otherwise."""
+    from .kernels import program as K
+    from .kernels import registry
+    from .shading import light_table
+    from .workers import chunks
+    info = prog.shadow_info
+    if ks != 0 or any(not (x.color[0] == x.color[1] == x.color[2]) for x in lights) or \
+            not ((info[:, K.S_KIND] == K.SMAP_ORTHO).all() and (info[:, K.S_LISTS] < 0).all()
+                 and (info[:, K.S_SOFT] == 0).all()):
+        return False
+    ns = len(info)
+    cast = np.ascontiguousarray(info[:, K.S_LIGHT], dtype=np.int64)
+    mw = np.empty((ns, 12))
+    for k, row in enumerate(info):
+        m = row[K.S_M:K.S_M + 12].reshape(3, 4)
+        mw[k] = np.c_[m[:, :3] @ camera.view[:3, :3], m[:, :3] @ camera.view[:3, 3] + m[:, 3]].ravel()
+    bias = np.ascontiguousarray(info[:, [K.S_TEXEL, K.S_BIAS, K.S_SLOPE, K.S_EPS]])
+    n = mesh.n_vertices
+    out_f = np.empty((n, 3 + 4 * ns), dtype=np.float32)
+    out_b = np.empty((n, 3 + 4 * ns), dtype=np.float32)
+    pts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    nrm = np.ascontiguousarray(normals, dtype=np.float32)
+    table = light_table(lights)
+    lit_f = np.ascontiguousarray(look.var_f, dtype=np.float32)
+    lit_b = np.ascontiguousarray(look.var_b, dtype=np.float32)
+    kernel = registry.get()._shadow_vertices
+    workers.map(lambda lo, hi: kernel(pts, nrm, table, cast, mw, bias, lit_f, lit_b, bool(prelit[0]),
+                                      bool(prelit[1]), out_f, out_b, lo, hi), chunks(n, workers.threads))
+    look.var_f, look.var_b = out_f, out_b
+    look.extra = 4 * ns
+    prog.set(K.P_EXTRA, look.extra)
+    prog.set(K.P_POS, 3)
+    prog.set(K.P_SHADOW_COS, -1)
+    prog.set(K.P_SHADOW_MAPPED, 1)
+    prog.set(K.P_SHADOW_RATIO, 1)
+    prog.set(K.P_SHADOW_TERMS, 3 + 3 * ns)
+    return True
 
 
 def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, cos, terms_f, terms_b) -> None:

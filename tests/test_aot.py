@@ -165,6 +165,7 @@ def wrapper_scenario():
     g = g.with_(extras={**g.extras, "face_alpha": np.full(len(g.faces), 0.5, np.float32)})
     render(g, RenderSettings(size=(40, 30), shadows=True, floor=True,
                              lights=[parse_light("directional dir=1,1,1"), parse_light("point pos=0,0,3")]))
+    render(graph("x*y", grid=(9, 9)), RenderSettings(size=(40, 30), shadows=True))     # Gouraud's one-kernel path
     clip, faces, var_f, var_b = random_scene(3)
     rasterize(clip, faces, 30, 20, var_f, var_b, count=True)
     rasterize(clip, faces, 30, 20, depth_test=False, threads=1)

@@ -98,6 +98,10 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("pts", F64M), ("faces", I32M), ("valid", U8V), ("nu", I8), ("nv", I8), ("persp", B1),
         ("start", I64V), ("cursor", I64V), ("data", F32V), ("alpha", F32V), ("fill", B1))),
     "_layer_sort": ("shadow", "void", (("start", I64V), ("data", F32V))),
+    "_shadow_vertices": ("shadow", "void", (
+        ("points", F64M), ("normals", F32M), ("lights", F64M), ("cast", I64V), ("mw", F64M), ("bias", F64M),
+        ("lit_f", F32M), ("lit_b", F32M), ("prelit_f", B1), ("prelit_b", B1), ("out_f", F32M), ("out_b", F32M),
+        ("lo", I8), ("hi", I8))),
     "_shade_resolve": ("shade", "void", (
         ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M), *PROGRAM,
         ("aa", I8), ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),

@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from . import kernel
+from .lighting import _light_sum
 from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_COS, P_SHADOW_MAPPED, P_SHADOW_RATIO,
                       P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
                       S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL, S_UNIT,
@@ -406,3 +407,65 @@ def _layer_sort(start, data):
         for k in range(lo, hi):
             tr *= np.float64(data[2 * k + 1])
             data[2 * k + 1] = np.float32(tr)
+
+
+@kernel
+def _shadow_vertices(points, normals, lights, cast, mw, bias, lit_f, lit_b, prelit_f, prelit_b, out_f, out_b,
+                     lo, hi):
+    """Gouraud's varyings with shadows under grey lights and orthographic hard maps, at points[lo:hi]
+    (P_SHADOW_MAPPED, P_SHADOW_RATIO): out (n, 3 + 4 ns) f4 per side = the lit colour (lit_f / lit_b),
+    then each shadowed light's map position and depth less the bias (u, v, d - b), then its share
+    D_l / D of the side's diffuse light (0 for a prelit side, whose colours are drawn as they are).
+
+    points (n, 3) f8 world, normals (n, 3) f4 unit outward, lights (L, 12) f8 world (no specular),
+    cast (ns,) i8 the shadowed lights' rows, mw (ns, 12) f8 each map's world -> (u, v, d) rows,
+    bias (ns, 4) f8 each map's texel, bias texels, slope texels and depth tolerance (map units).
+    """
+    ns = cast.shape[0]
+    ones = np.ones(lights.shape[0])
+    one_hot = np.zeros(lights.shape[0])
+    acc = np.zeros(12)
+    own = np.zeros(12)
+    amb = np.zeros(12)
+    for v in range(lo, hi):
+        x = points[v, 0]
+        y = points[v, 1]
+        z = points[v, 2]
+        nx = np.float64(normals[v, 0])
+        ny = np.float64(normals[v, 1])
+        nz = np.float64(normals[v, 2])
+        for c in range(12):
+            acc[c] = 0.0
+        _light_sum(x, y, z, nx, ny, nz, lights, ones, 0.0, 0.0, 0.0, 0.0, 1.0, acc, True)
+        # the ambient part (every other light weighed 0), taken from each light's own sum below
+        for c in range(12):
+            amb[c] = 0.0
+        _light_sum(x, y, z, nx, ny, nz, lights, one_hot, 0.0, 0.0, 0.0, 0.0, 1.0, amb, True)
+        for c in range(3):
+            out_f[v, c] = lit_f[v, c]
+            out_b[v, c] = lit_b[v, c]
+        for k in range(ns):
+            li = cast[k]
+            for c in range(12):
+                own[c] = 0.0
+            one_hot[li] = 1.0
+            _light_sum(x, y, z, nx, ny, nz, lights, one_hot, 0.0, 0.0, 0.0, 0.0, 1.0, own, True)
+            one_hot[li] = 0.0
+            qf = (own[0] - amb[0]) / acc[0] if acc[0] > 0.0 else 0.0
+            qb = (own[6] - amb[6]) / acc[6] if acc[6] > 0.0 else 0.0
+            out_f[v, 3 + 3 * ns + k] = 0.0 if prelit_f else np.float32(qf)
+            out_b[v, 3 + 3 * ns + k] = 0.0 if prelit_b else np.float32(qb)
+            # the slope-scaled bias from the angle to the light (orthographic: its direction)
+            cs = abs(nx * lights[li, 5] + ny * lights[li, 6] + nz * lights[li, 7])
+            cs = min(max(cs, 1.0 / SLOPE_CAP), 1.0)
+            tan_a = math.sqrt(max(1.0 - cs * cs, 0.0)) / cs
+            b = bias[k, 0] * (bias[k, 1] + bias[k, 2] * tan_a) + bias[k, 3]
+            u = mw[k, 0] * x + mw[k, 1] * y + mw[k, 2] * z + mw[k, 3]
+            w = mw[k, 4] * x + mw[k, 5] * y + mw[k, 6] * z + mw[k, 7]
+            d = mw[k, 8] * x + mw[k, 9] * y + mw[k, 10] * z + mw[k, 11] - b
+            out_f[v, 3 + 3 * k] = np.float32(u)
+            out_f[v, 4 + 3 * k] = np.float32(w)
+            out_f[v, 5 + 3 * k] = np.float32(d)
+            out_b[v, 3 + 3 * k] = np.float32(u)
+            out_b[v, 4 + 3 * k] = np.float32(w)
+            out_b[v, 5 + 3 * k] = np.float32(d)

@@ -40,3 +40,8 @@ surfcli plot "sin(x)*cos(y)" --texture meshes/capsule0.jpg --shade phong $S -o p
 # transparency and transparent backgrounds (issue 10)
 surfcli param "$T" "$T2" "$T3" $TR --style surface+lines --lines 36x12 --opacity 0.55 --color "#2f6fd0" --back-color "#ff8c1a" --line-color "#1a1a1a" --shade phong --elevation 35 $S -o param-torus-transparent-lines.png
 surfcli render meshes/Duck.glb --background none --shade phong $S -o render-duck-transparent-background.png
+# shadows and the floor (issue 10)
+L="directional dir=1,-0.6,1.3 space=world"
+surfcli render meshes/bunny.ply --floor --shadows --light "$L" $S -o shadows-bunny.png
+surfcli render meshes/bunny.ply --floor --shadows --light "$L" --shadow-softness 4 $S -o shadows-bunny-soft.png
+surfcli param "$T" "$T2" "$T3" $TR --floor --shadows --shade phong --light "point pos=1,-1.5,4.5 space=world" --zoom 0.7 $S -o shadows-torus-point.png

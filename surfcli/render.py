@@ -94,6 +94,10 @@ class RenderSettings:
     texture_wrap: str = "repeat"                      # repeat | clamp
     opacity: float | None = None                      # 0..1 both sides; None: --color's alpha, else opaque
     back_opacity: float | None = None                 # 0..1 the inner side; None: the same as the outer side
+    shadows: bool = False                             # directional, point and parallel-point lights cast shadows
+    shadow_softness: float = 0.0                      # degrees: the lights' angular radius (0: hard shadows)
+    floor: bool = False                               # a ground plane under the object (surfcli.shadows)
+    floor_color: tuple | None = None                  # None: surfcli.shadows.DEFAULT_FLOOR_COLOR
 
     def specular_ks(self) -> float:
         if self.shade == "none":
@@ -221,7 +225,23 @@ def _base_colors(mesh: Mesh, settings: RenderSettings):
         back = mesh.back_colors[:, :3].astype(np.float64) / 255.0
     else:
         back = front
+    floor = mesh.extras.get("floor")
+    if floor is not None:
+        # the floor's vertices (the last ones) in the floor's colour
+        nv = floor[1]
+        fc = rgb(settings.floor_color if settings.floor_color is not None else _floor_default())
+        sides = []
+        for c in (front, back):
+            c = np.array(np.broadcast_to(c, (mesh.n_vertices, 3)), dtype=np.float64)
+            c[mesh.n_vertices - nv:] = fc
+            sides.append(c)
+        front, back = sides if back is not front else (sides[0], sides[0])
     return front, back
+
+
+def _floor_default():
+    from .shadows import DEFAULT_FLOOR_COLOR
+    return DEFAULT_FLOOR_COLOR
 
 
 def prelit_sides(mesh: Mesh, settings: RenderSettings) -> tuple[bool, bool]:
@@ -290,6 +310,10 @@ def validate_settings(settings: RenderSettings) -> None:
         raise ValueError(f"specular must be between 0 and 1, got {ks!r}")
     if not (math.isfinite(settings.shininess) and 1 <= settings.shininess <= MAX_SHININESS):
         raise ValueError(f"shininess must be between 1 and {MAX_SHININESS:g}, got {settings.shininess!r}")
+    from .shadows import MAX_SOFTNESS
+    soft = settings.shadow_softness
+    if not (isinstance(soft, (int, float)) and math.isfinite(soft) and 0 <= soft <= MAX_SOFTNESS):
+        raise ValueError(f"shadow softness must be between 0 and {MAX_SOFTNESS:g} degrees, got {soft!r}")
     from .kernels.program import FILTERS, WRAPS
     if settings.texture_filter not in FILTERS:
         raise ValueError(f"texture filter must be one of {', '.join(FILTERS)}, got {settings.texture_filter!r}")
@@ -331,6 +355,8 @@ class Look:
     vertex_colors: np.ndarray | None = None  # Gouraud's lit colours (n, 3), for --mesh-out
     back_vertex_colors: np.ndarray | None = None
     extra_bytes: int = 0                     # textures and tables held for the render
+    extra: int = 0                           # the last varyings are extra planes (the shadow lookup's)
+    shadow_seconds: float = 0.0              # the shadow maps' passes (part of the "shade" timing)
     base: str = ""                           # const, vertex, map or texture (see _base_kind)
 
     @property
@@ -367,9 +393,14 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     if lines:
         points, segments = line_geometry(mesh, settings.style)
 
+    floor_extra = (FLOOR_VERTICES, FLOOR_FACES) if settings.floor else (0, 0)
+    shadow_maps = ()
+
     def plan_for(planes: int, extra: int = 0):
-        return make_plan(settings, mesh.n_vertices, mesh.n_faces, planes,
+        plan = make_plan(settings, mesh.n_vertices + floor_extra[0], mesh.n_faces + floor_extra[1], planes,
                          0 if points is None else len(points), 0 if segments is None else len(segments), extra)
+        plan.shadow_maps = shadow_maps
+        return plan
 
     check_budget(plan_for(max_planes(settings)), settings)
 
@@ -379,6 +410,18 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     if camera is None:
         camera = frame(mesh.vertices, width, height, settings.azimuth, settings.elevation, settings.fov,
                        settings.ortho, settings.zoom, used=used)
+    n_floor = 0
+    if settings.floor:
+        from .shadows import add_floor
+        mesh, n_floor, nv_floor = add_floor(mesh, used, sphere, settings.floor_color or _floor_default())
+        used = np.concatenate([used, np.zeros(nv_floor, dtype=np.uint8)])
+        if settings.camera is None:
+            # the framing is the object's; the depth range takes in the floor too
+            camera = _fit_depth(camera, mesh.vertices[mesh.n_vertices - nv_floor:])
+    if settings.shadows and surface and settings.shade != "none":
+        from .shadows import planned_maps
+        shadow_maps = planned_maps(settings, _lights(settings, camera, sphere))
+        check_budget(plan_for(max_planes(settings)), settings)
     with Workers(settings.threads) as workers:
         t = time.perf_counter()
         if surface:
@@ -389,6 +432,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             look = Look(constant_program(fill, fill, rgb(settings.background), rgb(settings.line_color)))
         alpha = _opacity_program(mesh, settings, look, surface)
         timings["shade"] = time.perf_counter() - t
+        if look.shadow_seconds:
+            timings["shadows"] = look.shadow_seconds
         plan = plan_for(look.planes if polygons else 0, look.extra_bytes)
         check_budget(plan, settings)
         limit = _fragment_budget(plan, settings, look.planes if polygons else 0) if alpha.blended else 0
@@ -396,6 +441,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         t = time.perf_counter()
         # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
         order = draw_order(mesh, camera, settings.hidden)
+        if order is not None and n_floor:
+            order = np.concatenate([np.arange(n_floor), order[order >= n_floor]])     # the floor first
         n_opaque = mesh.n_faces
         if alpha.blended:
             from .kernels.program import BLEND_DEPTH, BLEND_ORDER, P_BLEND
@@ -462,17 +509,18 @@ def _opacity_program(mesh: Mesh, settings: RenderSettings, look: Look, surface: 
         # the hiding fill of a transparent background hides the lines behind it and is itself unseen
         prog.uni[K.U_ALPHA_FRONT] = prog.uni[K.U_ALPHA_BACK] = 0.0
     if alpha.vertex is not None and alpha.transparent:
+        # the vertex opacity as one more *extra* plane (after the derivative planes, see
+        # surfcli.kernels.fill._fill_tile): the other planes keep their places and paths
         plane = alpha.vertex.reshape(-1, 1)
         same = look.var_b is look.var_f
-        if look.var_f is None:
-            look.var_f = np.ascontiguousarray(plane)
-        else:
-            prog.set(K.P_ALPHA, look.var_f.shape[1])
-            look.var_f = np.ascontiguousarray(np.concatenate([look.var_f, plane], axis=1), dtype=np.float32)
-        if look.var_f.shape[1] == 1:
-            prog.set(K.P_ALPHA, 0)
+        k = 0 if look.var_f is None else look.var_f.shape[1]
+        prog.set(K.P_ALPHA, k + 2 * look.derivatives)
+        look.var_f = np.ascontiguousarray(plane if look.var_f is None else
+                                          np.concatenate([look.var_f, plane], axis=1), dtype=np.float32)
         look.var_b = look.var_f if same or look.var_b is None else np.ascontiguousarray(
             np.concatenate([look.var_b, plane], axis=1), dtype=np.float32)
+        look.extra += 1
+        prog.set(K.P_EXTRA, look.extra)
     return alpha
 
 
@@ -515,6 +563,43 @@ def _blended(fn, settings: RenderSettings, threads: int, look: Look, *args, **kw
             "or draw at a lower --aa") from None
 
 
+FLOOR_VERTICES = 17 * 17           # surfcli.shadows.add_floor's grid
+FLOOR_FACES = 2 * 16 * 16
+
+
+def _fit_depth(camera: Camera, points: np.ndarray) -> Camera:
+    """The camera with its near and far planes moved out (never in) to take in every finite point
+    (the floor's), its window unchanged (a perspective near plane no nearer than 1/20 of the object's)."""
+    p = camera.projection.copy()
+    v = camera.view
+    pts = points[np.isfinite(points).all(axis=1)]
+    d = -(pts @ v[2, :3] + v[2, 3])
+    dmin, dmax = float(d.min()), float(d.max())
+    perspective = abs(p[3, 2]) > abs(p[3, 3])
+    if perspective:
+        sc = -p[3, 2]
+        a, b = p[2, 2] / sc, p[2, 3] / sc
+        near, far = b / (a - 1.0), b / (a + 1.0)
+    else:
+        sc = p[3, 3]
+        a, b = p[2, 2] / sc, p[2, 3] / sc
+        span = -2.0 / a
+        near = (-b * span - span) / 2.0
+        far = near + span
+    pad = 0.02 * (dmax - dmin)
+    new_near = min(near, dmin - pad)
+    new_far = max(far, dmax + pad)
+    if perspective:
+        new_near = max(new_near, 0.05 * near)
+        p[2, 2] = sc * (-(new_far + new_near) / (new_far - new_near))
+        p[2, 3] = sc * (-2.0 * new_far * new_near / (new_far - new_near))
+    else:
+        p[2, 2] = sc * (-2.0 / (new_far - new_near))
+        p[2, 3] = sc * (-(new_far + new_near) / (new_far - new_near))
+    from dataclasses import replace
+    return replace(camera, projection=p)
+
+
 def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: int, n_points: int = 0,
               n_segments: int = 0, extra: int = 0):
     """The passes of a render with these settings (:class:`surfcli.pipeline.Plan`): the surface or the
@@ -541,11 +626,16 @@ def make_plan(settings: RenderSettings, n_vertices: int, n_faces: int, planes: i
 def max_planes(settings: RenderSettings) -> int:
     """The most varying planes a surface look of these settings can need (for the first budget check)."""
     base = 6 if (settings.colormap is None) else 1      # uv and its derivatives, or a value
+    extra = 0
+    if settings.shadows and settings.shade != "none":
+        from .shading import light_rig
+        casting = sum(1 for x in light_rig(settings.lights, settings.ambient) if x.kind != "ambient")
+        extra = 6 + 6 * casting                       # eye position and normal, each light's own terms
     if settings.shade == "phong":
         return 6 + max(base, 3)
     if settings.shade == "gouraud":
-        return 6 + base
-    return max(base, 3)
+        return 6 + base + extra
+    return max(base, 3) + extra
 
 
 def _eye(camera: Camera) -> tuple[np.ndarray, bool]:
@@ -578,6 +668,10 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
     n = mesh.n_vertices
     look = Look(prog)
     shade = settings.shade
+    floor = mesh.extras.get("floor")
+    if floor is not None:                              # the floor's faces come first (see add_floor)
+        prog.set(K.P_FLOOR, floor[0])
+        prog.color(K.U_FLOOR, rgb(settings.floor_color if settings.floor_color is not None else _floor_default()))
     prelit = prelit_sides(mesh, settings)
     kind = _base_kind(mesh, settings, front, back)
     look.base = kind
@@ -604,9 +698,77 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
 
     lights = eye = None
     ortho = False
+    shadow = None
     if shade != "none":
         lights = _lights(settings, camera, sphere)
         eye, ortho = _eye(camera)
+        if settings.shadows:
+            shadow, look.shadow_seconds = _shadow_maps(mesh, camera, settings, lights, used, workers, sphere)
+    if shadow is not None:
+        prog.shadow_maps, prog.shadow_index, prog.shadow_info = shadow
+        prog.set(K.P_SHADOWS, len(prog.shadow_info))
+        prog.set(K.P_SHADOW_COS, -1)                       # Phong: from the normal planes
+        look.extra_bytes += sum(a.nbytes for a in shadow)
+        cast = [int(i) for i in prog.shadow_info[:, K.S_LIGHT]]
+        v = camera.view
+        from .shadows import apply
+
+        def eye_positions():
+            return apply(mesh.vertices, v[:3, :3], v[:3, 3]).astype(np.float32)
+
+        def own_terms(points, normals, ff, fb, split, prelit=(False, False)):
+            """Each shadowed light's own terms at points (C_l, or D_l [S_l]), both sides, concatenated."""
+            tf, tb = [], []
+            for li in cast:
+                a, b = shade_points(points, normals, [lights[li]], ff, fb, workers, ks, settings.shininess, eye,
+                                    ortho, split=split)
+                if split and ks == 0:
+                    a, b = a[:, :3], b[:, :3]
+                tf.append(np.zeros_like(a) if prelit[0] else a)
+                tb.append(np.zeros_like(b) if prelit[1] else b)
+            return np.concatenate(tf, axis=1), np.concatenate(tb, axis=1)
+
+        def cosines(points, normals):
+            """(k, L) float32: each shadowed light's bias at points, signed as <n, e> (outer normals n)."""
+            from .shadows import vertex_bias
+            return np.stack([vertex_bias(points, _cosine(points, normals, lights[li]), row, camera.view)
+                             for li, row in zip(cast, prog.shadow_info)], axis=1).astype(np.float32)
+
+        def mapped(normals):
+            """(n, 3 L) float32: each shadowed light's map position and depth less the bias at the vertices
+            (see P_SHADOW_MAPPED), or None unless every map is orthographic, hard and opaque."""
+            from .shadows import vertex_bias
+            info = prog.shadow_info
+            if not ((info[:, K.S_KIND] == K.SMAP_ORTHO).all() and (info[:, K.S_LISTS] < 0).all()
+                    and (info[:, K.S_SOFT] == 0).all()):
+                return None
+            out = []
+            for li, row in zip(cast, info):
+                m = row[K.S_M:K.S_M + 12].reshape(3, 4)
+                m_world = m[:, :3] @ camera.view[:3, :3]                  # world -> map
+                t_world = m[:, :3] @ camera.view[:3, 3] + m[:, 3]
+                uvd = apply(mesh.vertices, m_world, t_world)
+                uvd[:, 2] -= np.abs(vertex_bias(mesh.vertices, _cosine(mesh.vertices, normals, lights[li]), row,
+                                                camera.view))
+                out.append(uvd)
+            return np.concatenate(out, axis=1).astype(np.float32)
+
+        def ratios(normals, prelit):
+            """Each shadowed light's share D_l / D of the diffuse light at the vertices, both sides, or None
+            unless every light is grey and there is no specular term (then the share is the colour's)."""
+            if ks != 0 or any(not (light.color[0] == light.color[1] == light.color[2]) for light in lights):
+                return None
+            one = np.ones(3)
+            total = shade_points(mesh.vertices, normals, lights, one, one, workers, 0.0, 1.0, eye, ortho, split=True)
+            sides = ([], [])
+            for li in cast:
+                own = shade_points(mesh.vertices, normals, [lights[li]], one, one, workers, 0.0, 1.0, eye, ortho,
+                                   split=True)
+                for s in range(2):
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        q = np.where(total[s][:, 0] > 0, own[s][:, 0] / total[s][:, 0], np.float32(0.0))
+                    sides[s].append(np.zeros_like(q) if prelit[s] else q)
+            return tuple(np.stack(x, axis=1).astype(np.float32) for x in sides)
     nb = sum(p.shape[1] for p in base_planes)
     if shade == "none":
         prog.set(K.P_SHADE, K.SHADE_NONE)
@@ -633,6 +795,21 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             prog.set(K.P_COLOR, 0)
             look.var_f, look.var_b = lit_f, lit_b
             look.vertex_colors, look.back_vertex_colors = lit_f, lit_b
+            if shadow is not None and _mapped_vertices(look, prog, mesh, normals, lights, camera, ks,
+                                                       prelit_sides(mesh, settings), workers):
+                return look
+            if shadow is not None:
+                share = ratios(normals, prelit_sides(mesh, settings))
+                if share is not None:
+                    tf, tb = share
+                    prog.set(K.P_SHADOW_RATIO, 1)
+                else:
+                    tf, tb = own_terms(mesh.vertices, normals, front, back, False, prelit_sides(mesh, settings))
+                uvd = mapped(normals) if share is not None else None
+                if uvd is not None:
+                    _vertex_extras(look, prog, 3, 0, uvd, None, tf, tb)
+                else:
+                    _vertex_extras(look, prog, 3, 0, eye_positions(), cosines(mesh.vertices, normals), tf, tb)
             return look
         prog.set(K.P_LIGHT, nb)
         if ks == 0:
@@ -643,6 +820,10 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
         base_planes_b.append(lit_b)
         look.var_f = np.ascontiguousarray(np.concatenate(base_planes, axis=1), dtype=np.float32)
         look.var_b = np.ascontiguousarray(np.concatenate(base_planes_b, axis=1), dtype=np.float32)
+        if shadow is not None:
+            tf, tb = own_terms(mesh.vertices, normals, front, back, True)
+            _vertex_extras(look, prog, look.var_f.shape[1], look.derivatives, eye_positions(),
+                           cosines(mesh.vertices, normals), tf, tb)
     elif shade == "flat":
         prog.set(K.P_SHADE, K.SHADE_FACE)
         f = mesh.faces
@@ -658,6 +839,21 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             lit = _prelit(mesh, settings, lit, (ff, fb))
             prog.set(K.P_BASE, K.BASE_LIT)
         prog.face_f, prog.face_b = lit
+        if shadow is not None:
+            tf, tb = own_terms(centroids, mesh.face_normals(), ff, fb, per_sample,
+                               (False, False) if per_sample else prelit_sides(mesh, settings))
+            nrm = cosines(centroids, mesh.face_normals())
+            prog.set(K.P_SHADOW_COS, lit[0].shape[1])
+            prog.set(K.P_SHADOW_TERMS, lit[0].shape[1] + len(cast))
+            prog.face_f = np.ascontiguousarray(np.concatenate([lit[0], nrm, tf], axis=1), dtype=np.float32)
+            prog.face_b = np.ascontiguousarray(np.concatenate([lit[1], nrm, tb], axis=1), dtype=np.float32)
+            k0 = sum(p.shape[1] for p in base_planes)
+            lead = (np.concatenate(base_planes, axis=1) if base_planes else np.zeros((n, 0)))
+            look.var_f = np.ascontiguousarray(np.concatenate([lead, eye_positions()], axis=1), dtype=np.float32)
+            look.var_b = look.var_f
+            look.extra = 3
+            prog.set(K.P_EXTRA, 3)
+            prog.set(K.P_POS, k0 + 2 * look.derivatives)
         if not per_sample:
             return look
     else:                                                # phong: the model per sample
@@ -693,9 +889,103 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             look.var_f = np.ascontiguousarray(np.concatenate(base_planes, axis=1), dtype=np.float32)
             look.var_b = look.var_f
         if kind == "texture":
-            k = look.var_f.shape[1]
+            k = look.var_f.shape[1] - look.extra
             prog.set(K.P_DUV, k)                         # ds/dx, ds/dy, dt/dx, dt/dy after the varyings
     return look
+
+
+def _mapped_vertices(look: Look, prog, mesh: Mesh, normals, lights, camera: Camera, ks: float, prelit,
+                     workers) -> bool:
+    """Gouraud's finished colours with shadows, in one kernel (surfcli.kernels.shadow._shadow_vertices),
+    when every light is grey, there is no specular term and every map is orthographic, hard and opaque
+    (P_SHADOW_MAPPED, P_SHADOW_RATIO): each vertex carries each light's (u, v, d - bias) and its share of
+    the colour.  False (nothing done) otherwise."""
+    from .kernels import program as K
+    from .kernels import registry
+    from .shading import light_table
+    from .workers import chunks
+    info = prog.shadow_info
+    if ks != 0 or any(not (x.color[0] == x.color[1] == x.color[2]) for x in lights) or \
+            not ((info[:, K.S_KIND] == K.SMAP_ORTHO).all() and (info[:, K.S_LISTS] < 0).all()
+                 and (info[:, K.S_SOFT] == 0).all()):
+        return False
+    ns = len(info)
+    cast = np.ascontiguousarray(info[:, K.S_LIGHT], dtype=np.int64)
+    mw = np.empty((ns, 12))
+    for k, row in enumerate(info):
+        m = row[K.S_M:K.S_M + 12].reshape(3, 4)
+        mw[k] = np.c_[m[:, :3] @ camera.view[:3, :3], m[:, :3] @ camera.view[:3, 3] + m[:, 3]].ravel()
+    bias = np.ascontiguousarray(info[:, [K.S_TEXEL, K.S_BIAS, K.S_SLOPE, K.S_EPS]])
+    n = mesh.n_vertices
+    out_f = np.empty((n, 3 + 4 * ns), dtype=np.float32)
+    out_b = np.empty((n, 3 + 4 * ns), dtype=np.float32)
+    pts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    nrm = np.ascontiguousarray(normals, dtype=np.float32)
+    table = light_table(lights)
+    lit_f = np.ascontiguousarray(look.var_f, dtype=np.float32)
+    lit_b = np.ascontiguousarray(look.var_b, dtype=np.float32)
+    kernel = registry.get()._shadow_vertices
+    workers.map(lambda lo, hi: kernel(pts, nrm, table, cast, mw, bias, lit_f, lit_b, bool(prelit[0]),
+                                      bool(prelit[1]), out_f, out_b, lo, hi), chunks(n, workers.threads))
+    look.var_f, look.var_b = out_f, out_b
+    look.extra = 4 * ns
+    prog.set(K.P_EXTRA, look.extra)
+    prog.set(K.P_POS, 3)
+    prog.set(K.P_SHADOW_COS, -1)
+    prog.set(K.P_SHADOW_MAPPED, 1)
+    prog.set(K.P_SHADOW_RATIO, 1)
+    prog.set(K.P_SHADOW_TERMS, 3 + 3 * ns)
+    return True
+
+
+def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, cos, terms_f, terms_b) -> None:
+    """Append the shadow lookup's extra planes to Gouraud's varyings (k0 lead planes, nd of them with
+    derivatives): the eye-space position and each shadowed light's bias (cos), or with cos None
+    (P_SHADOW_MAPPED) each light's (u, v, d - b) in eye_pos; then the lights' own terms."""
+    from .kernels import program as K
+    common = [eye_pos] if cos is None else [eye_pos, cos]
+    look.var_f = np.ascontiguousarray(np.concatenate([look.var_f] + common + [terms_f], axis=1), dtype=np.float32)
+    look.var_b = np.ascontiguousarray(np.concatenate([look.var_b] + common + [terms_b], axis=1), dtype=np.float32)
+    k = sum(c.shape[1] for c in common)
+    look.extra = k + terms_f.shape[1]
+    base = k0 + 2 * nd
+    prog.set(K.P_EXTRA, look.extra)
+    prog.set(K.P_POS, base)
+    prog.set(K.P_SHADOW_COS, -1 if cos is None else base + 3)
+    prog.set(K.P_SHADOW_MAPPED, 1 if cos is None else 0)
+    prog.set(K.P_SHADOW_TERMS, base + k)
+
+
+def _cosine(points, normals, light) -> np.ndarray:
+    """(k,) <n, e> at points for a light (e toward it), n the outer normals."""
+    n = np.asarray(normals, dtype=np.float64)
+    if light.kind == "point":
+        t = np.asarray(light.position, dtype=np.float64) - np.asarray(points, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = t / np.linalg.norm(t, axis=1, keepdims=True)
+        return np.nan_to_num(np.einsum("ij,ij->i", n, t))
+    e = np.asarray(light.direction, dtype=np.float64)
+    return n[:, 0] * e[0] + n[:, 1] * e[1] + n[:, 2] * e[2]
+
+
+def _face_alpha(mesh: Mesh, settings: RenderSettings):
+    """(m,) float32 opacity per face for the shadow maps (1: opaque; the floor stays opaque), or None
+    when every face is opaque (see surfcli.transparency.face_opacity)."""
+    from .transparency import face_opacity
+    front, back = _base_colors(mesh, settings)
+    return face_opacity(mesh, settings, _base_kind(mesh, settings, front, back))
+
+
+def _shadow_maps(mesh: Mesh, camera: Camera, settings: RenderSettings, lights, used, workers, sphere):
+    """The shadow program arrays of the casting lights (see surfcli.shadows.build), or None."""
+    from .shadows import build
+    t = time.perf_counter()
+    from .shadows import FLOOR_HALF_WIDTH
+    # the scene's size, for the depth tolerance: the object's radius, or the floor's half diagonal
+    scene_radius = sphere[1] * (1.5 * FLOOR_HALF_WIDTH if mesh.extras.get("floor") else 1.0)
+    out = build(mesh.vertices, mesh.faces, used, _face_alpha(mesh, settings), lights, camera.view, scene_radius,
+                settings.image_size(), settings.shadow_softness, workers=workers, threads=settings.threads)
+    return out, time.perf_counter() - t
 
 
 def _rows(color: np.ndarray, n: int) -> np.ndarray:
@@ -732,6 +1022,12 @@ def _texture_program(prog, mesh: Mesh, settings: RenderSettings) -> None:
     if settings.texture is not None and not isinstance(settings.texture, str):
         materials = [Material("", np.ones(4), settings.texture)]     # --texture IMAGE: one texture, white material
         face_mat = np.zeros(1, dtype=np.int32)
+        floor = mesh.extras.get("floor")
+        if floor is not None:                            # the floor: an untextured material of its colour
+            fc = rgb(settings.floor_color if settings.floor_color is not None else _floor_default())
+            materials.append(Material("floor", np.append(fc, 1.0), None))
+            face_mat = np.zeros(mesh.n_faces, dtype=np.int32)
+            face_mat[:floor[0]] = 1
     else:
         off = isinstance(settings.texture, str)           # --texture none: the materials' colours only
         materials = [m if not off else Material(m.name, m.color, None, m.alpha_mode, m.alpha_cutoff)
@@ -882,7 +1178,8 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
                                       varyings=look.var_f if shaded else None,
                                       varyings_back=(None if look.var_b is look.var_f else look.var_b) if shaded else None,
                                       cull=settings.cull, op=op, threads=settings.threads, workers=pool, matrix=mvp,
-                                      derivatives=look.derivatives if shaded else 0)
+                                      derivatives=look.derivatives if shaded else 0,
+                                      extra=look.extra if shaded else 0)
         else:
             target = raster.new_target(Ws, Hs, look.planes if shaded else 0)
         lbuf = np.full((Hs, Ws), -1.0, dtype=np.float32)

@@ -81,8 +81,37 @@ def opacity(mesh, settings, kind: str, surface: bool = True) -> Opacity:
         if clear.any():
             fm = np.asarray(mesh.face_material)
             faces |= clear[fm] if len(fm) == m else bool(clear[0])
+    floor = mesh.extras.get("floor")
+    if floor:
+        faces[:floor[0]] = False               # the floor (its faces first) stays opaque
+        if out.vertex is not None:
+            out.vertex = out.vertex.copy()
+            out.vertex[mesh.n_vertices - floor[1]:] = 1.0
     out.faces = faces if faces.any() else None
     return out
+
+
+def face_opacity(mesh, settings, kind: str) -> np.ndarray | None:
+    """(m,) float32 opacity per face for the shadow maps' transparent casters (1: opaque), or None when
+    every face is opaque: the outer side's opacity times the mean of its vertex opacities and its
+    material's alpha (a cut-out material counts as opaque: its texture's alpha is per sample)."""
+    alpha = opacity(mesh, settings, kind)
+    if alpha.faces is None:
+        return None
+    out = np.where(alpha.faces, np.float32(alpha.front), np.float32(1.0)).astype(np.float32)
+    if alpha.vertex is not None:
+        out *= alpha.vertex[mesh.faces].mean(axis=1).astype(np.float32)
+    if kind == "texture" and settings.color is None and mesh.materials and mesh.face_material is not None:
+        rows = np.array([m.opacity_row()[0] if m.alpha_mode == "BLEND" else 1.0 for m in mesh.materials],
+                        dtype=np.float32)
+        fm = np.asarray(mesh.face_material)
+        if len(fm) == len(out):
+            out *= rows[fm]
+    floor = mesh.extras.get("floor")
+    if floor:
+        out[:floor[0]] = 1.0
+    out = np.where(alpha.faces, out, np.float32(1.0)).astype(np.float32)
+    return out if (out < 1.0).any() else None
 
 
 def partition(faces_mask: np.ndarray) -> tuple[np.ndarray, int]:

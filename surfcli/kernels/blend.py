@@ -38,8 +38,8 @@ from . import kernel
 from .atomic import _fetch_add
 from .fill import _fill_tile, _lod_sizes
 from .fill import OV_ALPHA, OV_CV, OV_FRONT, OV_KA, OV_ROW, OV_SIZE
-from .program import (BASE_TEXTURE, BLEND_DEPTH, BLEND_ORDER, OP_COUNT, OP_DRAW, OP_LIST, OP_OVER, P_ALPHA,
-                      P_BASE, P_BLEND, P_COLOR,
+from .program import (BASE_LIT, BASE_TEXTURE, BLEND_DEPTH, BLEND_ORDER, OP_COUNT, OP_DRAW, OP_LIST, OP_OVER, P_ALPHA,
+                      P_BASE, P_BLEND, P_COLOR, P_EXTRA, P_FLOOR,
                       P_DUV, P_FILTER, P_LINES, P_TEXALPHA, P_UV, P_WRAP, U_ALPHA_BACK, U_ALPHA_FRONT, U_BACK,
                       U_BG, U_BG_ALPHA, U_FRONT, U_LINE)
 from .shade import FAST_CONST, FAST_FACE, FAST_GENERAL, FAST_VARYINGS, _base_pass, _fast_mode, _light_pass
@@ -54,27 +54,30 @@ LAYER_GAP = 1e-6        # NDC depth: a triangle's computed depths lie within thi
 
 @kernel
 def _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                   r0, c0, hs, ws, cbuf, acc):
+                   shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc):
     """cbuf[:3] = a general program's colour of the drawn samples (r0 + j, c0 + i): base or texture
     pass, then the light pass (as :func:`surfcli.kernels.shade._shade_resolve` does)."""
-    if prog[P_BASE] == BASE_TEXTURE:
+    if prog[P_BASE] == BASE_LIT:
+        pass                                           # a finished colour (under shadows): the light pass reads it
+    elif prog[P_BASE] == BASE_TEXTURE:
         _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels, mat,
                       mat_lv, face_mat, r0, c0, hs, ws, cbuf)
     else:
         _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf)
-    _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, r0, c0, hs, ws, cbuf, acc)
+    _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
+                cbuf, acc)
 
 
 @kernel
 def _opaque_layer(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                  r0, c0, hs, ws, cbuf, acc):
+                  shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc):
     """cbuf (4, hs, ws) f4 = the premultiplied colour and the coverage of what lies behind the
     transparent fragments at samples (r0 + j, c0 + i): a line (lbuf >= 0: its colour faded
     toward the background by the depth cue), the opaque triangle drawn there, or the
     background (its opacity uni[U_BG_ALPHA]: 0 for a transparent background)."""
     if _fast_mode(prog) == FAST_GENERAL:
         _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                       r0, c0, hs, ws, cbuf, acc)
+                       shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc)
     _opaque_samples(prim, vbuf, lbuf, prog, uni, face_f, face_b, r0, c0, hs, ws, cbuf)
 
 
@@ -139,7 +142,7 @@ def _opaque_samples(prim, vbuf, lbuf, prog, uni, face_f, face_b, r0, c0, hs, ws,
 
 @kernel
 def _fragment_colors(n, lp, lv, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                     fcol, cb, acc):
+                     shadow_maps, shadow_index, shadow_info, fcol, cb, acc):
     """fcol (4, >= n) f4 = the colour and opacity of listed fragments 0 .. n - 1 (lp (1, >= n) their
     primitive ids, lv (P, 1, >= n) their varyings), CHUNK at a time through the scratch cb (4, 1, CHUNK).
 
@@ -153,7 +156,7 @@ def _fragment_colors(n, lp, lv, prog, uni, lights, face_f, face_b, cmap, texels,
         ws = min(CHUNK, n - c0)
         if fast == FAST_GENERAL:
             _shade_general(lp, lv, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                           0, c0, 1, ws, cb, acc)
+                           shadow_maps, shadow_index, shadow_info, 0, c0, 1, ws, cb, acc)
         _fragment_rows(c0, ws, lp, lv, prog, uni, face_f, face_b, texels, levels, mat, mat_lv, face_mat, fcol, cb)
 
 
@@ -173,6 +176,7 @@ def _fragment_rows(c0, ws, lp, lv, prog, uni, face_f, face_b, texels, levels, ma
     per_face = face_mat.shape[0] > 1
     af = uni[U_ALPHA_FRONT]
     ab = uni[U_ALPHA_BACK]
+    n_floor = prog[P_FLOOR]
     for i in range(ws):
         f = c0 + i
         p = lp[0, f]
@@ -198,6 +202,8 @@ def _fragment_rows(c0, ws, lp, lv, prog, uni, face_f, face_b, texels, levels, ma
             fcol[1, f] = uni[at + 1]
             fcol[2, f] = uni[at + 2]
         alpha = ab if (p & 1) == 1 else af
+        if (p >> 1) < n_floor:
+            alpha = 1.0                                # the floor is opaque
         if ka >= 0:
             alpha *= min(max(np.float64(lv[ka, 0, f]), 0.0), 1.0)
         if textured:
@@ -395,7 +401,7 @@ def _sort_lists(first, ns, lz, lp, order):
 def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque, bins, tri, sv, var_f, var_b, nd,
                  depth, prim, vbuf, lbuf, cnt, frame, scratch, mrow, wrow,
                  prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                 aa, out, limit, stats):
+                 shadow_maps, shadow_index, shadow_info, aa, out, limit, stats):
     """Draw the tiles of the queue (taken with cursor, as :func:`surfcli.kernels.fill._draw_tiles`
     does) with exact transparency (see the module docstring) into out (H/aa, W/aa, 3 or 4) u1.
 
@@ -408,7 +414,7 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
     of fragments generated.
     """
     frags = 0
-    K = var_f.shape[1]
+    kx = prog[P_EXTRA]
     planes = vbuf.shape[0]
     by_order = prog[P_BLEND] == BLEND_ORDER
     mat_lod = _lod_sizes(prog, levels, mat_lv)
@@ -456,7 +462,7 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
         while split < hi and (tri[bins[split], 3] >> 1) < n_opaque:
             split += 1
         if split > lo and not frame:
-            frags += _fill_tile(lo, split, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, face_mat,
+            frags += _fill_tile(lo, split, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, kx, face_mat,
                                 mat_lod, depth, prim, vbuf, cnt, lz, lp, lv, acc5, ov, OP_DRAW, False, scratch, mrow,
                                 wrow)
         if layered and 0 < hi - split <= LAYERED_MAX and _layers_in_order(bins, split, hi, tri, sv, sbins, zlo, zhi):
@@ -464,11 +470,11 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
             # sample's fragments come in their order, so they are gathered triangle by
             # triangle, nearest first, with no lists (the same numbers as the lists give)
             _opaque_layer(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                          face_mat, r0, c0, h, w, cbuf, acc)
+                          face_mat, shadow_maps, shadow_index, shadow_info, r0, c0, h, w, cbuf, acc)
             _clear_gathered(acc5, h, w)
             ov[OV_ROW] = r0
             ov[OV_ROW + 1] = c0
-            frags += _fill_tile(0, hi - split, row0, row1, col0, col1, ox, oy, sbins, tri, sv, var_f, var_b, nd,
+            frags += _fill_tile(0, hi - split, row0, row1, col0, col1, ox, oy, sbins, tri, sv, var_f, var_b, nd, kx,
                                 face_mat, mat_lod, depth, prim, vbuf, cnt, lz, lp, lv, acc5, ov, OP_OVER, False,
                                 scratch, mrow, wrow)
             _resolve_lists(first, fcol, order, by_order, cbuf, 0, h, w, aa, out, row0 // aa, col0 // aa, acc5, True)
@@ -479,11 +485,11 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
             for il in range(w):
                 cnt[r0 + jl, c0 + il] = 0
         if split < hi:
-            frags += _fill_tile(split, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, face_mat,
+            frags += _fill_tile(split, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, kx, face_mat,
                                 mat_lod, depth, prim, vbuf, cnt, lz, lp, lv, acc5, ov, OP_COUNT, False, scratch, mrow,
                                 wrow)
         _opaque_layer(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                      face_mat, r0, c0, h, w, cbuf, acc)
+                      face_mat, shadow_maps, shadow_index, shadow_info, r0, c0, h, w, cbuf, acc)
         # the tile's lists are made, shaded and composited a strip of columns at a time, each
         # strip's lists about STRIP_FRAGMENTS long: they stay in the cache (a whole tile's would
         # not, and every fragment stored would miss it), and memory is the largest strip's
@@ -504,11 +510,11 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
                 order = np.empty(cap, dtype=np.int64)
             _offsets(cnt, r0, c0, h, c, e, first)
             if need > 0:
-                _fill_tile(split, hi, row0, row1, col0 + c, col0 + e, ox, oy, bins, tri, sv, var_f, var_b, nd,
+                _fill_tile(split, hi, row0, row1, col0 + c, col0 + e, ox, oy, bins, tri, sv, var_f, var_b, nd, kx,
                            face_mat, mat_lod, depth, prim, vbuf, cnt, lz, lp, lv, acc5, ov, OP_LIST, False, scratch,
                            mrow, wrow)
                 _fragment_colors(need, lp, lv, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                                 face_mat, fcol, cb, acc)
+                                 face_mat, shadow_maps, shadow_index, shadow_info, fcol, cb, acc)
                 if not by_order:
                     _sort_lists(first, h * (e - c), lz, lp, order)
             if need > stats[3]:

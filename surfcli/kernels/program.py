@@ -38,7 +38,20 @@ P_FACE = 13         # 1: face tables are indexed by face (else one row per side)
 P_ALPHA = 14        # varying plane of a per-vertex opacity (PLY RGBA colours), -1 for none
 P_BLEND = 15        # how fragment lists are composited: BLEND_DEPTH (exact) or BLEND_ORDER (drawing order)
 P_TEXALPHA = 16     # 1: the texels' alpha multiplies the opacity (textured programs)
-PROG_SIZE = 17
+P_SHADOWS = 17      # shadow-casting lights (rows of shadow_info; 0: no shadows)
+P_SHADOW_TERMS = 18  # Gouraud: varying plane of the first shadowed light's own terms (3 per light: its
+                    # lit colour C_l, or D_l; 6: D_l, S_l; 1 with P_SHADOW_RATIO); flat: the face tables' column
+P_EXTRA = 19        # varying planes after the derivative planes (see surfcli.kernels.fill._fill_tile)
+P_FLOOR = 20        # the first this many drawn faces are the floor (base colour U_FLOOR with a colour map)
+P_SHADOW_COS = 21   # Gouraud: varying plane of the first shadowed light's bias, signed as the cosine
+                    # <n, e> (one per light, see surfcli.shadows.vertex_bias); flat: the face tables'
+                    # column of them; -1: from the normal planes P_NORMAL (Phong)
+P_SHADOW_RATIO = 22  # 1: each light's term is one plane, its share D_l / D of the finished colour (grey
+                    # lights, no specular), so that the colour becomes C (1 - sum (1 - v_l) D_l / D)
+P_SHADOW_MAPPED = 23  # 1: Gouraud's planes P_POS hold, per shadowed light, the sample's map position and
+                    # its depth less the bias (u, v, d - b), interpolated from the vertices (orthographic
+                    # maps without transparent casters or softness), instead of the eye position
+PROG_SIZE = 24
 
 SHADE_NONE = 0      # c0 as it is
 SHADE_VERTEX = 1    # Gouraud: colours (or D and S) interpolated from the vertices
@@ -76,4 +89,36 @@ U_LINE = 16         # the line colour (3)
 U_ALPHA_FRONT = 19  # the outer side's opacity (1: opaque)
 U_ALPHA_BACK = 20   # the inner side's
 U_BG_ALPHA = 21     # the background's opacity: 1, or 0 for --background none
-UNI_SIZE = 22
+U_FLOOR = 22        # the floor's colour (3), with P_FLOOR
+UNI_SIZE = 25
+
+# ---- shadow_info columns: one row per shadow-casting light (see surfcli.shadows)
+S_LIGHT = 0         # the light's row in the light table (its index in the lighting loop)
+S_KIND = 1          # SMAP_ORTHO or SMAP_CUBE
+S_NU = 2            # map width, height in texels (a cube map: each face N x N)
+S_NV = 3
+S_OFFSET = 4        # the depth map's first element in shadow_maps (a cube: its six faces in turn), stored
+                    # in 4 x 4 blocks (see surfcli.kernels.shadow._block); the lists are row-major
+S_LISTS = 5         # the transparent casters' list starts in shadow_index (-1: none)
+S_LIST_DATA = 6     # their (depth, transmission) pairs' first element in shadow_maps
+S_TEXEL = 7         # an ortho map's texel in world units; a cube face's texel at distance 1 (2 / (N - 2))
+S_BIAS = 8          # the bias: S_BIAS + S_SLOPE tan(angle to the light) texels, plus S_EPS world units
+S_SLOPE = 9
+S_SOFT = 10         # tan of the light's angular radius (--shadow-softness; 0: hard shadows)
+S_EPS = 11
+S_M = 12            # ortho: eye -> map rows (u texels, v texels, depth) 3 x 4; cube: the light's eye position
+S_DIR = 24          # the unit direction toward the light, eye space (ortho)
+S_UNIT = 27         # world units per unit of the map's depth (ortho: half the depth range; cube: 1)
+S_COLS = 28
+SMAP_ORTHO = 0
+SMAP_CUBE = 1
+
+#: a cube map's faces (eye-space axes): per face its axis F, right R and up U (map u along R, v down U)
+CUBE_FACES = (
+    ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)),
+    ((-1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+    ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0)),
+    ((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ((0.0, 0.0, 1.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    ((0.0, 0.0, -1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+)

@@ -635,25 +635,6 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
             return np.stack([vertex_bias(points, _cosine(points, normals, lights[li]), row, camera.view)
                              for li, row in zip(cast, prog.shadow_info)], axis=1).astype(np.float32)
 
-        def mapped(normals):
-            """(n, 3 L) float32: each shadowed light's map position and depth less the bias at the vertices
-            (see P_SHADOW_MAPPED), or None unless every map is orthographic, hard and opaque."""
-            from .shadows import vertex_bias
-            info = prog.shadow_info
-            if not ((info[:, K.S_KIND] == K.SMAP_ORTHO).all() and (info[:, K.S_LISTS] < 0).all()
-                    and (info[:, K.S_SOFT] == 0).all()):
-                return None
-            out = []
-            for li, row in zip(cast, info):
-                m = row[K.S_M:K.S_M + 12].reshape(3, 4)
-                m_world = m[:, :3] @ camera.view[:3, :3]                  # world -> map
-                t_world = m[:, :3] @ camera.view[:3, 3] + m[:, 3]
-                uvd = apply(mesh.vertices, m_world, t_world)
-                uvd[:, 2] -= np.abs(vertex_bias(mesh.vertices, _cosine(mesh.vertices, normals, lights[li]), row,
-                                                camera.view))
-                out.append(uvd)
-            return np.concatenate(out, axis=1).astype(np.float32)
-
         def ratios(normals, prelit):
             """Each shadowed light's share D_l / D of the diffuse light at the vertices, both sides, or None
             unless every light is grey and there is no specular term (then the share is the colour's)."""
@@ -706,11 +687,7 @@ def surface_look(mesh: Mesh, camera: Camera, settings: RenderSettings, sphere, u
                     prog.set(K.P_SHADOW_RATIO, 1)
                 else:
                     tf, tb = own_terms(mesh.vertices, normals, front, back, False, prelit_sides(mesh, settings))
-                uvd = mapped(normals) if share is not None else None
-                if uvd is not None:
-                    _vertex_extras(look, prog, 3, 0, uvd, None, tf, tb)
-                else:
-                    _vertex_extras(look, prog, 3, 0, eye_positions(), cosines(mesh.vertices, normals), tf, tb)
+                _vertex_extras(look, prog, 3, 0, eye_positions(), cosines(mesh.vertices, normals), tf, tb)
             return look
         prog.set(K.P_LIGHT, nb)
         if ks == 0:
@@ -841,10 +818,10 @@ def _mapped_vertices(look: Look, prog, mesh: Mesh, normals, lights, camera: Came
 
 def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, cos, terms_f, terms_b) -> None:
     """Append the shadow lookup's extra planes to Gouraud's varyings (k0 lead planes, nd of them with
-    derivatives): the eye-space position and each shadowed light's bias (cos), or with cos None
-    (P_SHADOW_MAPPED) each light's (u, v, d - b) in eye_pos; then the lights' own terms."""
+    derivatives): the eye-space position and each shadowed light's signed bias (cos), then the
+    lights' own terms.  (The common case takes _mapped_vertices instead.)"""
     from .kernels import program as K
-    common = [eye_pos] if cos is None else [eye_pos, cos]
+    common = [eye_pos, cos]
     look.var_f = np.ascontiguousarray(np.concatenate([look.var_f] + common + [terms_f], axis=1), dtype=np.float32)
     look.var_b = np.ascontiguousarray(np.concatenate([look.var_b] + common + [terms_b], axis=1), dtype=np.float32)
     k = sum(c.shape[1] for c in common)
@@ -852,8 +829,8 @@ def _vertex_extras(look: Look, prog, k0: int, nd: int, eye_pos, cos, terms_f, te
     base = k0 + 2 * nd
     prog.set(K.P_EXTRA, look.extra)
     prog.set(K.P_POS, base)
-    prog.set(K.P_SHADOW_COS, -1 if cos is None else base + 3)
-    prog.set(K.P_SHADOW_MAPPED, 1 if cos is None else 0)
+    prog.set(K.P_SHADOW_COS, base + 3)
+    prog.set(K.P_SHADOW_MAPPED, 0)
     prog.set(K.P_SHADOW_TERMS, base + k)
 
 

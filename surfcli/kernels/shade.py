@@ -29,10 +29,10 @@ import numpy as np
 
 from . import kernel
 from .lighting import _light_sum
-from .program import (BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV,
-                      P_FILTER, P_FLOOR, P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_SHADOW_TERMS,
-                      P_SHADOW_RATIO, P_SHADOWS, P_UV, P_VALUE, P_WRAP, S_LIGHT, SHADE_FACE, SHADE_NONE, SHADE_PIXEL, SHADE_VERTEX, U_BACK,
-                      U_BG, U_CLIM, U_FLOOR, U_FRONT, U_KS, U_LINE, U_NAN, U_SHININESS)
+from .program import (BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV, P_FILTER, P_FLOOR,
+                      P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_SHADOW_TERMS, P_SHADOW_RATIO,
+                      P_SHADOWS, P_UV, P_VALUE, P_WRAP, S_LIGHT, SHADE_FACE, SHADE_NONE, SHADE_PIXEL,
+                      SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FLOOR, U_FRONT, U_KS, U_LINE, U_NAN, U_SHININESS)
 from .shadow import _shadow_pass
 from .texture import _texture_pass
 

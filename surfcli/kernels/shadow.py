@@ -41,9 +41,8 @@ import numpy as np
 from . import kernel
 from .lighting import _light_sum
 from .program import (CUBE_FACES, P_NORMAL, P_POS, P_SHADE, P_SHADOW_COS, P_SHADOW_MAPPED, P_SHADOW_RATIO,
-                      P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS,
-                      S_KIND, S_LIGHT, S_LIST_DATA, S_LISTS, S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL, S_UNIT,
-                      SHADE_FACE, SMAP_CUBE)
+                      P_SHADOW_TERMS, P_SHADOWS, S_BIAS, S_DIR, S_EPS, S_KIND, S_LIST_DATA, S_LISTS,
+                      S_M, S_NU, S_NV, S_OFFSET, S_SLOPE, S_SOFT, S_TEXEL, S_UNIT, SHADE_FACE, SMAP_CUBE)
 
 SLOPE_CAP = 200.0          # tan a at most this (a receiver within 0.3 degrees of grazing)
 SEARCH_CAP = 24.0          # the softness's blocker search and filter reach at most this many texels

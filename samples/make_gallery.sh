@@ -45,3 +45,4 @@ L="directional dir=1,-0.6,1.3 space=world"
 surfcli render meshes/bunny.ply --floor --shadows --light "$L" $S -o shadows-bunny.png
 surfcli render meshes/bunny.ply --floor --shadows --light "$L" --shadow-softness 4 $S -o shadows-bunny-soft.png
 surfcli param "$T" "$T2" "$T3" $TR --floor --shadows --shade phong --light "point pos=1,-1.5,4.5 space=world" --zoom 0.7 $S -o shadows-torus-point.png
+surfcli param "$T" "$T2" "$T3" $TR --floor --shadows --opacity 0.4 --shade phong --specular 0.8 --shininess 60 --color "#8cc8e6" --light "directional dir=0.5,-0.6,1.2 space=world" --light "directional dir=-1,0.3,0.6 intensity=0.3" --elevation 35 --zoom 0.8 $S -o shadows-torus-glass.png

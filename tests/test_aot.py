@@ -52,6 +52,11 @@ def use(monkeypatch):
     def select(kind):
         if kind == "jit":
             monkeypatch.setenv("SURFCLI_JIT", "1")
+            # the JIT compiles the kernels a test calls as it calls them: the warm-up would
+            # compile all of them first (three minutes on a cold cache, most for kernels the
+            # test never calls); test_looks checks the warm-up itself
+            from surfcli.kernels import warm
+            monkeypatch.setattr(warm, "ensure_compiled", lambda: (False, None))
         else:
             monkeypatch.delenv("SURFCLI_JIT", raising=False)
         registry.get.cache_clear()
@@ -162,9 +167,11 @@ def wrapper_scenario():
     # shadows: an orthographic and a cube map, with transparent casters' lists
     from surfcli.shading import parse_light
     g = graph("sin(x)*cos(y)", grid=(9, 9))
-    g = g.with_(extras={**g.extras, "face_alpha": np.full(len(g.faces), 0.5, np.float32)})
-    render(g, RenderSettings(size=(40, 30), shadows=True, floor=True,
+    render(g, RenderSettings(size=(40, 30), shadows=True, floor=True, opacity=0.5,
                              lights=[parse_light("directional dir=1,1,1"), parse_light("point pos=0,0,3")]))
+    # transparency: the fragment lists (Phong), layered tiles, a transparent background
+    render(g, RenderSettings(size=(40, 30), shade="phong", opacity=0.5))
+    render(g, RenderSettings(size=(40, 30), shade="none", opacity=0.5, background=(0, 0, 0, 0)))
     render(graph("x*y", grid=(9, 9)), RenderSettings(size=(40, 30), shadows=True))     # Gouraud's one-kernel path
     clip, faces, var_f, var_b = random_scene(3)
     rasterize(clip, faces, 30, 20, var_f, var_b, count=True)
@@ -176,13 +183,13 @@ def wrapper_scenario():
 def test_signature_table_is_what_the_wrappers_pass():
     from numba.core import sigutils
 
-    seen = aot.record_calls(wrapper_scenario)
+    seen = aot.record_calls(wrapper_scenario, kind="aot")       # (the JIT would compile every kernel: minutes)
     unknown = set(seen) - set(aot.EXPORTS)
     assert not unknown, f"kernels the wrappers call that aot.EXPORTS lacks: {unknown}"
     # kernels no wrapper calls through the registry cannot disagree with the wrappers;
     # the main ones must be seen
     main = {"_project", "_setup", "_clip", "_setup_sub", "_fill_tiles", "_draw_tiles", "_shade_resolve", "_shade",
-            "_crease_fans"}
+            "_crease_fans", "_blend_tiles"}
     assert main <= set(aot.EXPORTS) and main <= set(seen)
     wrong = []
     for name, calls in sorted(seen.items()):

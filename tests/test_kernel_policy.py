@@ -49,11 +49,15 @@ def test_an_explicit_cache_folder_is_kept(monkeypatch, tmp_path):
 
 def test_jit_kernels_compile_into_the_fallback_folder(tmp_path):
     """A JIT run with the fallback folder really caches there (fresh process)."""
+    # one small kernel, compiled and cached (a whole render would compile every kernel: minutes)
     code = textwrap.dedent("""
         import surfcli.kernels as k
         k._writable = lambda path, real=k._writable: False if path.startswith(k.__path__[0]) else real(path)
-        import surfcli
-        surfcli.plot("x*y", grid=(4, 4), size=(8, 6), aa=1)
+        import numpy as np
+        from surfcli.kernels import geometry
+        used = np.zeros(3, dtype=np.uint8)
+        geometry._used_mask(np.array([[0, 1, 2]], dtype=np.int32), used)
+        assert used.tolist() == [1, 1, 1]
     """)
     env = dict(os.environ, SURFCLI_JIT="1", XDG_CACHE_HOME=str(tmp_path))
     env.pop("NUMBA_CACHE_DIR", None)

@@ -248,12 +248,15 @@ def build(output_dir: str | None = None, output_file: str | None = None,
     return path
 
 
-def record_calls(scenario) -> dict:
-    """Run scenario() on the JIT kernels; return {kernel: {(return type, arg types), ...}}.
+def record_calls(scenario, kind: str = "jit") -> dict:
+    """Run scenario() on the JIT (or the ahead-of-time) kernels; return {kernel: {(return type, arg
+    types), ...}}.
 
-    The types are Numba's (``numba.typeof`` of each argument, the return type
-    from the JIT's own inference).  Imports Numba; used by tests/test_aot.py
-    to check :data:`EXPORTS` against what the wrappers really pass.
+    The types are Numba's (``numba.typeof`` of each argument; the return type
+    from the JIT's own inference, or with ``kind="aot"`` the type of the value
+    returned, none for void: no kernel is compiled then).  Imports Numba; used
+    by tests/test_aot.py to check :data:`EXPORTS` against what the wrappers
+    really pass.
     """
     import unittest.mock
     from types import SimpleNamespace
@@ -262,19 +265,21 @@ def record_calls(scenario) -> dict:
 
     from . import registry
 
-    jit = registry.get("jit")
+    kernels = registry.get(kind)
     seen: dict = {}
 
     def recording(name, fn):
         def call(*args):
             types = tuple(numba.typeof(a) for a in args)
             out = fn(*args)
-            seen.setdefault(name, set()).add((fn.overloads[types].signature.return_type, types))
+            ret = fn.overloads[types].signature.return_type if kind == "jit" else (
+                numba.types.none if out is None else numba.typeof(out))
+            seen.setdefault(name, set()).add((ret, types))
             return out
         return call
 
-    ns = SimpleNamespace(kind="jit", reason="recording",
-                         **{name: recording(name, getattr(jit, name)) for name in registry._names()})
+    ns = SimpleNamespace(kind=kind, reason="recording",
+                         **{name: recording(name, getattr(kernels, name)) for name in registry._names()})
     real = registry.get
     with unittest.mock.patch.object(registry, "get", lambda kind=None: ns if kind is None else real(kind)):
         scenario()

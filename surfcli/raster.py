@@ -77,6 +77,24 @@ def _as_varyings(v, n, name):
     return v
 
 
+def _resolved_inputs(points, faces, matrix, width, height, aa, varyings, varyings_back):
+    """The checked, contiguous inputs of the tile-by-tile rasterizers: (pos, faces, matrix, aa, W, H,
+    var_f, var_b), W x H the sample grid."""
+    pos = np.ascontiguousarray(points, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int32)
+    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
+    n = len(pos)
+    aa = int(aa)
+    W, H = int(width) * aa, int(height) * aa
+    if not (1 <= W <= MAX_SIDE and 1 <= H <= MAX_SIDE):
+        raise ValueError(f"sample grid {W}x{H} is outside 1..{MAX_SIDE} a side")
+    if len(faces) and (faces.min() < 0 or faces.max() >= n):
+        raise ValueError("face indices out of range")
+    var_f = _as_varyings(varyings, n, "varyings")
+    var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
+    return pos, faces, matrix, aa, W, H, var_f, var_b
+
+
 def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, program, varyings=None,
                        varyings_back=None, cull: str = "none", op: int | None = None, derivatives: int = 0,
                        workers: Workers | None = None):
@@ -100,18 +118,8 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     from .kernels import registry
     from .kernels.program import OP_DRAW
     kr = registry.get()
-    pos = np.ascontiguousarray(points, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int32)
-    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
-    n = len(pos)
-    aa = int(aa)
-    W, H = int(width) * aa, int(height) * aa
-    if not (1 <= W <= MAX_SIDE and 1 <= H <= MAX_SIDE):
-        raise ValueError(f"sample grid {W}x{H} is outside 1..{MAX_SIDE} a side")
-    if len(faces) and (faces.min() < 0 or faces.max() >= n):
-        raise ValueError("face indices out of range")
-    var_f = _as_varyings(varyings, n, "varyings")
-    var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
+    pos, faces, matrix, aa, W, H, var_f, var_b = _resolved_inputs(points, faces, matrix, width, height, aa,
+                                                                  varyings, varyings_back)
     # every tile is queued for the threads, and those without triangles are cleared
     # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
     color = buffers.image((int(height), int(width), 3))      # a dropped image's pages, when one is held
@@ -139,34 +147,24 @@ def rasterize_blended(points, faces, n_opaque: int, width: int, height: int, aa:
     Returns (color (height, width, 3 or 4) uint8, stats), the stats with ``max_tile_fragments``
     (the most in one tile), ``max_list_fragments`` (the most held at once) and ``listed_fragments``.
     """
+    from . import buffers
     from .kernels import registry
+    from .kernels.program import OP_DRAW
     kr = registry.get()
-    pos = np.ascontiguousarray(points, dtype=np.float64)
-    faces = np.ascontiguousarray(faces, dtype=np.int32)
-    matrix = np.ascontiguousarray(matrix, dtype=np.float64)
-    n = len(pos)
-    aa = int(aa)
-    W, H = int(width) * aa, int(height) * aa
-    if not (1 <= W <= MAX_SIDE and 1 <= H <= MAX_SIDE):
-        raise ValueError(f"sample grid {W}x{H} is outside 1..{MAX_SIDE} a side")
-    if len(faces) and (faces.min() < 0 or faces.max() >= n):
-        raise ValueError("face indices out of range")
-    var_f = _as_varyings(varyings, n, "varyings")
-    var_b = var_f if varyings_back is None else _as_varyings(varyings_back, n, "varyings_back")
-    color = np.empty((int(height), int(width), 4 if alpha else 3), dtype=np.uint8)
+    pos, faces, matrix, aa, W, H, var_f, var_b = _resolved_inputs(points, faces, matrix, width, height, aa,
+                                                                  varyings, varyings_back)
+    color = buffers.image((int(height), int(width), 4 if alpha else 3))     # every tile is written by the threads
     draw = {"program": program.args(), "aa": aa, "out": color, "blend": True, "n_opaque": int(n_opaque),
             "frame": frame, "limit": int(limit), "stats": []}
     if frame is not None:
         draw["cnt"] = np.zeros((H, W), dtype=np.int32)        # the frame's fragment counts, shared by the threads
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
-    stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW_DEFAULT, False, None,
+    # (the fragment operation is the blend kernel's own choice per pass: OP_DRAW stands in)
+    stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW, False, None,
                  workers or Workers(None), tile_w, tile_h, draw, int(derivatives))
     stats.update(draw["summary"])
     return color, stats
-
-
-OP_DRAW_DEFAULT = 1            # OP_DRAW (the blend kernel chooses its operations itself)
 
 
 class FragmentLimit(ValueError):

@@ -241,7 +241,6 @@ def test_painter_blends_in_its_order_and_differs_where_surfaces_cross():
     painter = surfcli.param("u", "v", "u*v", u=(-1, 1), v=(-1, 1), grid=(6, 6), opacity=0.5, color="red",
                             back_color="blue", hidden="painter", **SMALL)
     assert exact.stats["listed_fragments"] > 0 and painter.stats["listed_fragments"] > 0
-    mesh_a = Mesh(np.array([[-1, -1, -0.5], [1, -1, 0.5], [0, 1, 0]], float), np.array([[0, 1, 2]]))
     pts = np.array([[-1, -1, -0.5], [1, -1, 0.5], [0, 1.2, 0], [-1, -1, 0.5], [1, -1, -0.5], [0, 1.2, 0.1]])
     crossing = Mesh(pts, np.array([[0, 1, 2], [3, 4, 5]]),
                     materials=(Material("", (1, 0, 0, 0.5), None, "BLEND"), Material("", (0, 0, 1, 0.5), None,
@@ -250,7 +249,6 @@ def test_painter_blends_in_its_order_and_differs_where_surfaces_cross():
     z = surfcli.render_mesh(crossing, shade="none", ortho=True, elevation=90, azimuth=-90, **SMALL)
     p = surfcli.render_mesh(crossing, shade="none", ortho=True, elevation=90, azimuth=-90, hidden="painter",
                             **SMALL)
-    assert mesh_a.n_faces == 1
     # exact: red in front on one side of the crossing, blue on the other; the painter one order everywhere
     redder = z.color[..., 0].astype(int) - z.color[..., 2]
     assert (redder > 40).any() and (redder < -40).any()

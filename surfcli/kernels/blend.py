@@ -30,42 +30,24 @@ that needs more stops the render with its count in ``stats``.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import kernel
 from .atomic import _fetch_add
 from .fill import _fill_tile, _lod_sizes
 from .fill import OV_ALPHA, OV_CV, OV_FRONT, OV_KA, OV_ROW, OV_SIZE
-from .program import (BASE_LIT, BASE_TEXTURE, BLEND_DEPTH, BLEND_ORDER, OP_COUNT, OP_DRAW, OP_LIST, OP_OVER, P_ALPHA,
+from .program import (BASE_TEXTURE, BLEND_DEPTH, BLEND_ORDER, OP_COUNT, OP_DRAW, OP_LIST, OP_OVER, P_ALPHA,
                       P_BASE, P_BLEND, P_COLOR, P_EXTRA, P_FLOOR,
                       P_DUV, P_FILTER, P_LINES, P_TEXALPHA, P_UV, P_WRAP, U_ALPHA_BACK, U_ALPHA_FRONT, U_BACK,
                       U_BG, U_BG_ALPHA, U_FRONT, U_LINE)
-from .shade import FAST_CONST, FAST_FACE, FAST_GENERAL, FAST_VARYINGS, _base_pass, _fast_mode, _light_pass
-from .texture import _texel_alpha, _texture_pass
+from .shade import FAST_CONST, FAST_FACE, FAST_GENERAL, FAST_VARYINGS, _fast_mode, _shade_general
+from .texture import _texel_alpha
 
 CHUNK = 2048            # fragments shaded at a time (the texture pass's scratch grows with it)
 STATS = 5               # stats (per thread): [largest tile's fragments, fragments listed, a strip's need over the
                         # limit, the longest lists held at once, tiles drawn by the layered path]
 LAYERED_MAX = 256       # the most transparent triangles in a tile for the layered path (see _layers_in_order)
 LAYER_GAP = 1e-6        # NDC depth: a triangle's computed depths lie within this of its corners' range
-
-
-@kernel
-def _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                   shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc):
-    """cbuf[:3] = a general program's colour of the drawn samples (r0 + j, c0 + i): base or texture
-    pass, then the light pass (as :func:`surfcli.kernels.shade._shade_resolve` does)."""
-    if prog[P_BASE] == BASE_LIT:
-        pass                                           # a finished colour (under shadows): the light pass reads it
-    elif prog[P_BASE] == BASE_TEXTURE:
-        _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels, mat,
-                      mat_lv, face_mat, r0, c0, hs, ws, cbuf)
-    else:
-        _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf)
-    _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
-                cbuf, acc)
 
 
 @kernel

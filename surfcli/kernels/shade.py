@@ -402,6 +402,23 @@ def _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, c0, ny, nx
                 orow[o, 2] = _to_byte(np.float64(cbuf[2, j, i]))
 
 
+@kernel
+def _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
+                   shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc):
+    """cbuf[:3] = a general program's colour of the drawn samples (r0 + j, c0 + i): base or texture
+    pass, then the light pass (for :func:`_shade_resolve` and the
+    fragment lists of :mod:`surfcli.kernels.blend`)."""
+    if prog[P_BASE] == BASE_LIT:
+        pass                                           # a finished colour (under shadows): the light pass reads it
+    elif prog[P_BASE] == BASE_TEXTURE:
+        _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels, mat,
+                      mat_lv, face_mat, r0, c0, hs, ws, cbuf)
+    else:
+        _base_pass(prim, vbuf, prog, uni, cmap, r0, c0, hs, ws, cbuf)
+    _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws,
+                cbuf, acc)
+
+
 BAND = 16          # output rows shaded at a time (the general program's colour buffer holds one band)
 
 
@@ -443,15 +460,8 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
         nb = min(band, ny - b0)
         r0 = sy0 + b0 * aa                             # the band's first sample row
         if fast == FAST_GENERAL:
-            if prog[P_BASE] == BASE_LIT:
-                pass                                   # a finished colour: the light pass reads it
-            elif prog[P_BASE] == BASE_TEXTURE:
-                _texture_pass(prim, vbuf, prog[P_UV], prog[P_DUV], prog[P_FILTER], prog[P_WRAP], texels, levels,
-                              mat, mat_lv, face_mat, r0, sx0, nb * aa, nx * aa, cbuf)
-            else:
-                _base_pass(prim, vbuf, prog, uni, cmap, r0, sx0, nb * aa, nx * aa, cbuf)
-            _light_pass(prim, vbuf, prog, uni, lights, face_f, face_b, shadow_maps, shadow_index, shadow_info,
-                        r0, sx0, nb * aa, nx * aa, cbuf, acc)
+            _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
+                           face_mat, shadow_maps, shadow_index, shadow_info, r0, sx0, nb * aa, nx * aa, cbuf, acc)
         if aa == 1 and not lines:
             _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, sx0, nb, nx, out, oy + b0, ox)
             continue

@@ -17,11 +17,12 @@ gnuplot's ``set contour surface`` draws on its triangles.  The rules:
   segment joins the crossings of the two edges whose ends differ.  So a
   triangle whose three values equal L (a flat part) draws nothing, and the
   contour of L is the boundary of the region where the value is >= L.
-* The crossing on the edge (a, b), a < b (the canonical order of vertex
-  indices), is at t = (L - v_a) / (v_b - v_a) from vertex a, computed once
-  per (edge, level) and shared by the two triangles of that edge, so the
-  segments of neighbouring triangles meet in bit-identical points and chain
-  without gaps.  When the above end of the edge lies exactly at L the
+* The crossing on the edge (a, b) is stored once per (edge, level), the
+  edge named with its smaller vertex index first, and shared by the two
+  triangles of that edge, so the segments of neighbouring triangles meet in
+  the same point and chain without gaps.  It lies at t = (L - v_a) / (v_b - v_a)
+  from the end a below the level (v_a < L <= v_b), an order that does not
+  depend on the numbering, so split copies of an edge give bit-identical points too.  When the above end of the edge lies exactly at L the
   crossing *is* that vertex (one point per (vertex, level)), so a vertex at a
   level gives no zero-length segments; a mesh edge lying exactly at L, with
   both of its triangles below, gives one segment, not two.
@@ -153,13 +154,17 @@ def contour_segments(vertices, faces, values, levels) -> Contours:
     inverse = inverse.reshape(-1)
     a, b, lvl = ea[first], eb[first], el[first]
     Lp = lv[lvl]
+    vertex_point = (values[a] == Lp) | (values[b] == Lp)
+    at_vertex = np.where(values[a] == Lp, a, b)
+    # computed from the edge's end below the level: the same for both triangles of the edge, and
+    # for copies of it numbered differently (split vertices), so their points are bit-identical
+    low_first = values[a] < values[b]
+    a, b = np.where(low_first, a, b), np.where(low_first, b, a)
     va, vb = values[a], values[b]
-    vertex_point = (va == Lp) | (vb == Lp)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(vertex_point, 0.0, (Lp - va) / (vb - va))
     pa, pb = vertices[a], vertices[b]
     pts = pa + t[:, None] * (pb - pa)
-    at_vertex = np.where(va == Lp, a, b)
     pts[vertex_point] = vertices[at_vertex[vertex_point]]
     pts += 0.0                                                         # -0.0 -> 0.0
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kernels.program import (BASE_LIT, OP_DRAW, P_ALPHA, P_BASE, P_SHADE, PROG_SIZE, S_COLS, SHADE_NONE,
+from .kernels.program import (BASE_LIT, LC, OP_DRAW, P_ALPHA, P_BASE, P_SHADE, PROG_SIZE, S_COLS, SHADE_NONE,
                               U_ALPHA_BACK, U_ALPHA_FRONT, U_BACK, U_BG, U_BG_ALPHA, U_FRONT, U_LINE, UNI_SIZE)
 
 
@@ -139,7 +139,8 @@ class Plan:
         if self.target == "tiles":
             tw = self.aa * -(-TILE_W // self.aa)
             th = self.aa * -(-TILE_H // self.aa)
-            samples = self.threads * (tw * th * per_sample + tw * 12)
+            lines = any(p.primitive == "lines" for p in self.passes)
+            samples = self.threads * (tw * th * (per_sample + (4 if lines else 0)) + tw * 12)
         else:
             lines = any(p.primitive == "lines" for p in self.passes)
             samples = W * H * (per_sample + (4 if lines else 0))
@@ -153,6 +154,9 @@ class Plan:
         line_bytes = 0
         if any(p.primitive == "lines" for p in self.passes):
             line_bytes = self.n_points * (24 * 3 + 8 * 3) + self.n_segments * 8
+            if self.target == "tiles":
+                # set up (LC float64 columns), their codes and widths, about two tiles' bins each
+                line_bytes += self.n_segments * (8 * LC + 4 + 8 + 2 * 4)
         pixels = self.width * self.height
         image = pixels * 3
         # lines keep the depth of each pixel's centre sample (odd aa) from their whole-frame buffers

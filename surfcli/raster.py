@@ -55,6 +55,17 @@ class RasterResult:
         return self.depth.shape[1]
 
 
+@dataclass
+class LineSet:
+    """Segments drawn over a tile-by-tile render (:func:`rasterize_resolved`), depth-tested against it."""
+    points: np.ndarray          # (k, 3) float64, world space (already moved toward the eye by the caller if wanted)
+    segments: np.ndarray        # (s, 2) int32
+    code: np.ndarray            # (s,) int32 colour index into colors
+    half_width: np.ndarray      # (s,) float64, half the line width in *pixels* (multiply by aa for samples)
+    colors: np.ndarray          # (c, 3) float32 RGB 0..1
+    cue: np.ndarray | None = None   # (k,) float64 depth-cue per point, default 0
+
+
 def new_target(width: int, height: int, n_varyings: int = 0, count: bool = False) -> RasterResult:
     """Cleared buffers to draw into (several draws may share one target)."""
     return RasterResult(
@@ -97,7 +108,7 @@ def _resolved_inputs(points, faces, matrix, width, height, aa, varyings, varying
 
 def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, program, varyings=None,
                        varyings_back=None, cull: str = "none", op: int | None = None, derivatives: int = 0,
-                       workers: Workers | None = None):
+                       workers: Workers | None = None, lines: LineSet | None = None, background=None):
     """Rasterize at aa x aa samples per pixel and shade and resolve tile by tile, straight into an image.
 
     The single-pass path of :func:`surfcli.render.render`: every tile's
@@ -110,7 +121,14 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     triangle in face order winning: the painter's algorithm when the faces
     come back to front).
 
-    Returns (color (height, width, 3) uint8, stats).  No depth map is written:
+    lines: a :class:`LineSet` drawn over the triangles, depth-tested against them (set up once,
+    binned to the screen tiles and drawn tile by tile: the same bits as :func:`rasterize`, then
+    :func:`rasterize_lines` and the shade stage over whole-frame buffers).  background:
+    (height, width, 3) float32 RGB per pixel, instead of the program's uniform background colour
+    wherever no triangle or line is drawn (and what depth-cued lines fade toward).
+
+    Returns (color (height, width, 3) uint8, stats), the stats with ``lines`` and ``line_tiles``
+    (segment-tile pairs) when lines are given.  No depth map is written:
     it cost 5-8% of a textured 1080p frame, and :attr:`surfcli.render.Frame.depth`
     computes one by a depth-only pass when it is asked for.
     """
@@ -123,7 +141,10 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
     # every tile is queued for the threads, and those without triangles are cleared
     # there: allocating and clearing a big image here was a serial ~5 ms at 1080p
     color = buffers.image((int(height), int(width), 3))      # a dropped image's pages, when one is held
-    draw = {"program": program.args(), "aa": aa, "out": color}
+    draw = {"program": program.args(), "aa": aa, "out": color, "bgimg": _background(background, width, height)}
+    if lines is not None:
+        draw["lines"] = _line_inputs(lines.points, lines.segments, lines.cue, lines.code, lines.half_width,
+                                     lines.colors, matrix, aa, W, H)
     tile_w = aa * -(-TILE_W // aa)
     tile_h = aa * -(-TILE_H // aa)
     stats = _run(kr, pos, matrix, faces, W, H, var_f, var_b, CULL_MODES[cull], OP_DRAW if op is None else op,
@@ -133,7 +154,8 @@ def rasterize_resolved(points, faces, width: int, height: int, aa: int, matrix, 
 
 def rasterize_blended(points, faces, n_opaque: int, width: int, height: int, aa: int, matrix, program,
                       varyings=None, varyings_back=None, cull: str = "none", derivatives: int = 0,
-                      workers: Workers | None = None, frame=None, alpha: bool = False, limit: int = 1 << 62):
+                      workers: Workers | None = None, frame=None, alpha: bool = False, limit: int = 1 << 62,
+                      background=None, line_colors=None):
     """Rasterize with exact transparency (:mod:`surfcli.kernels.blend`), tile by tile, straight into an image.
 
     faces[:n_opaque] are opaque and drawn by the z-buffer; the rest are transparent and
@@ -142,7 +164,10 @@ def rasterize_blended(points, faces, n_opaque: int, width: int, height: int, aa:
     triangles and the lines (then n_opaque must be 0).  alpha: an RGBA image, the
     coverage in alpha.  limit: the most fragments a thread may hold listed at once (the lists
     are made a strip of a tile at a time; a strip of aa columns needing more raises
-    :class:`FragmentLimit`).
+    :class:`FragmentLimit`).  background: (height, width, 3) float32 RGB per pixel behind
+    everything, instead of the program's uniform colour (its opacity stays the program's).
+    line_colors: (c, 3) float32, the colours of the frame's line codes (default: code 0 in the
+    program's line colour).
 
     Returns (color (height, width, 3 or 4) uint8, stats), the stats with ``max_tile_fragments``
     (the most in one tile), ``max_list_fragments`` (the most held at once) and ``listed_fragments``.
@@ -155,7 +180,8 @@ def rasterize_blended(points, faces, n_opaque: int, width: int, height: int, aa:
                                                                   varyings, varyings_back)
     color = buffers.image((int(height), int(width), 4 if alpha else 3))     # every tile is written by the threads
     draw = {"program": program.args(), "aa": aa, "out": color, "blend": True, "n_opaque": int(n_opaque),
-            "frame": frame, "limit": int(limit), "stats": []}
+            "frame": frame, "limit": int(limit), "stats": [], "bgimg": _background(background, width, height),
+            "lcol": line_table(program) if line_colors is None else _line_colors(line_colors)}
     if frame is not None:
         draw["cnt"] = np.zeros((H, W), dtype=np.int32)        # the frame's fragment counts, shared by the threads
     tile_w = aa * -(-TILE_W // aa)
@@ -200,8 +226,8 @@ def _blend(kr, draw, tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins
         cnt = np.zeros((tile_h, tile_w), dtype=np.int32)
         frame = False
     return kr._blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, draw["n_opaque"], bins, tri, sv,
-                           var_f, var_b, nd, depth, prim, vbuf, lbuf, cnt, frame, scratch, mrow, wrow,
-                           *draw["program"], draw["aa"], draw["out"], draw["limit"], stats)
+                           var_f, var_b, nd, depth, prim, vbuf, lbuf, draw["lcol"], cnt, frame, scratch, mrow, wrow,
+                           *draw["program"], draw["bgimg"], draw["aa"], draw["out"], draw["limit"], stats)
 
 
 def _blend_stats(draw) -> None:
@@ -227,6 +253,7 @@ def _queue(work: np.ndarray, threads: int) -> np.ndarray:
 
 
 CLEAR_WORK = 4.0               # a tile's clear (an empty tile's only work), in triangles
+LINE_WORK = 2.0                # a segment drawn in a tile, in triangles
 BUSY_WORK = 64.0               # a drawn tile's clear, shading and resolve, in triangles
 
 
@@ -445,8 +472,16 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
     K = var_f.shape[1]
     planes = K + 2 * nd
     work = _tile_work(per_tile)
+    line_stats = {}
     if draw is not None:
         work += CLEAR_WORK          # every tile, empty ones too, is written by the threads
+        if "blend" not in draw:
+            setup = _tile_lines(kr, draw.get("lines"), M, W, H, tile_w, tile_h, n_tx, n_tiles, workers)
+            draw["tile_lines"] = setup
+            per_tile_lines = np.diff(setup[1])
+            work += LINE_WORK * per_tile_lines + BUSY_WORK * ((per_tile_lines > 0) & (per_tile == 0))
+            if "lines" in draw:
+                line_stats = {"lines": len(draw["lines"][1]), "line_tiles": int(setup[1][-1])}
     tiles = _queue(work, T)
     cursor = np.zeros(1, dtype=np.int64)     # the next tile of the queue, taken by whichever thread is free
 
@@ -466,15 +501,17 @@ def _run(kr, pos, M, faces, W, H, var_f, var_b, cull, op, count, target, workers
         depth = np.empty((tile_h, tile_w), dtype=np.float32)
         prim = np.empty((tile_h, tile_w), dtype=np.int32)
         vbuf = np.empty((planes, tile_h, tile_w), dtype=np.float32)
+        L, line_start, line_bins, lcol = draw["tile_lines"]
+        lbuf = np.empty((tile_h, tile_w) if len(line_bins) else (1, 1), dtype=np.float32)
         return kr._draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b,
-                              nd, depth, prim, vbuf, op, scratch, mrow, wrow, *draw["program"], draw["aa"],
-                              draw["out"])
+                              nd, depth, prim, vbuf, op, scratch, mrow, wrow, L, line_start, line_bins, lbuf, lcol,
+                              *draw["program"], draw["bgimg"], draw["aa"], draw["out"])
 
     frags = workers.map(fill, [()] * min(T, len(tiles)))
     if draw is not None and "blend" in draw:
         _blend_stats(draw)
     return {"triangles": m, "culled": culled, "clipped": nclip, "exact_clipped": len(exact), "drawn": drawn,
-            "fragments": int(sum(frags))}
+            "fragments": int(sum(frags)), **line_stats}
 
 
 def _far_faces(pos, M, faces, state, code, gx, gy) -> np.ndarray:
@@ -526,33 +563,130 @@ def _exact_clip(pos, M, faces, exact, state, var_f, var_b, gx, gy, n, out_clip, 
             all_faces[order].astype(np.int32), all_id[order].astype(np.int32), sub_start)
 
 
-def rasterize_lines(points, segments, depth, lbuf, matrix, half_width: float, cue=None,
-                    depth_test: bool = True) -> int:
+def rasterize_lines(points, segments, depth, lbuf, matrix, half_width, cue=None,
+                    depth_test: bool = True, code=None) -> int:
     """Draw segments (s, 2) between points (n, 3) mapped by matrix (4, 4) to clip space.
 
     depth (H, W) float32 is the sample grid's depth buffer (NDC z, shared
     with the triangles); lbuf (H, W) float32 receives, at every line sample
-    drawn, the segment's interpolated cue value (n,) (default 0), and keeps
-    -1 elsewhere.  Segments are clipped at the near and far planes; a sample
-    is a line sample when its centre is within half_width samples of the
+    drawn, 2k + q: the segment's colour code k (code (s,) int, default 0: an
+    index into the shade stage's line colour table) and its interpolated cue
+    value q (cue (n,), default 0), and keeps -1 elsewhere.  Segments are
+    clipped at the near and far planes; a sample is a line sample when its
+    centre is within half_width samples (a scalar, or one per segment) of the
     projected segment, and it is drawn only where its depth is strictly
-    smaller than the buffer's (with depth_test).  Returns the samples drawn.
+    smaller than the buffer's (with depth_test).  Segments are drawn in
+    order.  Returns the samples drawn.
     """
     from .kernels import registry
+    if depth.dtype != np.float32 or lbuf.dtype != np.float32 or depth.shape != lbuf.shape:
+        raise ValueError("depth and lbuf must be float32 buffers of one shape")
+    H, W = depth.shape
+    pos, seg, cue, code, hw, _ = _line_inputs(points, segments, cue, code, half_width, None, matrix, 1, W, H)
+    return int(registry.get()._raster_lines(pos, np.ascontiguousarray(matrix, dtype=np.float64), seg, cue, code, hw,
+                                            int(W), int(H), depth, lbuf, bool(depth_test)))
+
+
+def _line_inputs(points, segments, cue, code, half_width, colors, matrix, scale, W, H):
+    """The checked, contiguous inputs of the line kernels on a W x H sample grid: (pos, seg, cue,
+    code, hw, lcol), hw the half widths times scale (samples per pixel), one per segment, and
+    lcol the colour table ((1, 3) zeros without colors).  Segments that cross the view from
+    very far are clipped exactly first (see surfcli.exactclip), their codes and widths kept."""
     pos = np.ascontiguousarray(points, dtype=np.float64)
     seg = np.ascontiguousarray(segments, dtype=np.int32).reshape(-1, 2)
     if pos.ndim != 2 or pos.shape[1] != 3:
         raise ValueError(f"points must have shape (n, 3), got {pos.shape}")
     if len(seg) and (seg.min() < 0 or seg.max() >= len(pos)):
         raise ValueError("segment indices out of range")
-    if depth.dtype != np.float32 or lbuf.dtype != np.float32 or depth.shape != lbuf.shape:
-        raise ValueError("depth and lbuf must be float32 buffers of one shape")
+    s = len(seg)
     cue = np.zeros(len(pos)) if cue is None else np.ascontiguousarray(cue, dtype=np.float64)
     if cue.shape != (len(pos),):
         raise ValueError("cue must have one value per point")
-    H, W = depth.shape
-    # segments that cross the view from very far are clipped exactly first (see surfcli.exactclip)
+    code = np.zeros(s, dtype=np.int32) if code is None else np.ascontiguousarray(code, dtype=np.int32).reshape(-1)
+    if code.shape != (s,):
+        raise ValueError("code must have one value per segment")
+    if s and code.min() < 0:
+        raise ValueError("line colour codes must be >= 0")
+    hw = np.asarray(half_width, dtype=np.float64)
+    hw = np.full(s, float(hw) * scale) if hw.ndim == 0 else np.ascontiguousarray(hw.reshape(-1) * scale)
+    if hw.shape != (s,):
+        raise ValueError("half_width must be a scalar or one value per segment")
+    if s and not (np.isfinite(hw).all() and hw.min() >= 0):
+        raise ValueError("half widths must be finite and >= 0")
+    if colors is None:
+        lcol = np.zeros((1, 3), dtype=np.float32)
+    else:
+        lcol = _line_colors(colors)
+        if s and code.max() >= len(lcol):
+            raise ValueError(f"line colour code {int(code.max())} is beyond the {len(lcol)} colours")
     from .exactclip import split_far_segments
-    pos, seg, cue = split_far_segments(pos, seg, matrix, *_guard_band(W, H), cue)
-    return int(registry.get()._raster_lines(pos, np.ascontiguousarray(matrix, dtype=np.float64), seg, cue,
-                                            int(W), int(H), float(half_width), depth, lbuf, bool(depth_test)))
+    gx, gy = _guard_band(W, H)
+    new_pos, new_seg, new_cue = split_far_segments(pos, seg, matrix, gx, gy, cue)
+    if new_seg is not seg:
+        # some segment was clipped exactly (or dropped): again on a copy with each segment's own
+        # two points, carrying the segment's index as the value (constant along it, so exact)
+        own = pos[seg.reshape(-1)]
+        own_seg = np.arange(2 * s, dtype=np.int32).reshape(s, 2)
+        ids = np.repeat(np.arange(s, dtype=np.float64), 2)
+        new_pos, new_seg, new_cue = split_far_segments(own, own_seg, matrix, gx, gy, cue[seg.reshape(-1)])
+        _, seg2, new_ids = split_far_segments(own, own_seg, matrix, gx, gy, ids)
+        keep = new_ids[seg2[:, 0]].astype(np.int64)
+        code = np.ascontiguousarray(code[keep])
+        hw = np.ascontiguousarray(hw[keep])
+    return new_pos, new_seg, new_cue, code, hw, lcol
+
+
+def _line_colors(colors) -> np.ndarray:
+    lcol = np.ascontiguousarray(colors, dtype=np.float32)
+    if lcol.ndim != 2 or lcol.shape[1] != 3 or len(lcol) == 0:
+        raise ValueError(f"line colours must have shape (c, 3), c >= 1, got {lcol.shape}")
+    return lcol
+
+
+def line_table(program) -> np.ndarray:
+    """(1, 3) float32: the program's one line colour (uni[U_LINE:]) as the table of line code 0."""
+    from .kernels.program import U_LINE
+    return np.ascontiguousarray(np.asarray(program.uni[U_LINE:U_LINE + 3], dtype=np.float32).reshape(1, 3))
+
+
+NO_BACKGROUND = np.zeros((0, 0, 3), dtype=np.float32)
+
+
+def _background(background, width, height) -> np.ndarray:
+    """The shade stage's bgimg: (height, width, 3) float32, or the (0, 0, 3) "none"."""
+    if background is None:
+        return NO_BACKGROUND
+    bg = np.ascontiguousarray(background, dtype=np.float32)
+    if bg.shape != (int(height), int(width), 3):
+        raise ValueError(f"background must have shape ({int(height)}, {int(width)}, 3), got {bg.shape}")
+    return bg
+
+
+LINE_CHUNK = 8192             # segments set up and binned per piece of work (fewer: one piece, no threads)
+
+
+def _tile_lines(kr, lines, M, W, H, tile_w, tile_h, n_tx, n_tiles, workers):
+    """(L, line_start, line_bins, lcol) for :func:`surfcli.kernels.fill._draw_tiles`: the segments
+    set up (clipped and projected once), and binned to the tiles they may touch, each tile's in
+    input order (pieces of segments counted, then placed, as the triangles are)."""
+    from .kernels.program import LC
+    if lines is None:
+        return np.zeros((0, LC)), np.zeros(n_tiles + 1, dtype=np.int64), np.zeros(0, dtype=np.int32), \
+            np.zeros((1, 3), dtype=np.float32)
+    pos, seg, cue, code, hw, lcol = lines
+    s = len(seg)
+    L = np.empty((s, LC))
+    pieces = chunks(s, 4 * workers.threads, LINE_CHUNK)
+    workers.map(lambda lo, hi: kr._setup_lines(pos, M, seg, cue, code, hw, W, H, L, lo, hi), pieces)
+    counts = np.zeros((len(pieces), n_tiles), dtype=np.int64)
+    none = np.zeros(1, dtype=np.int64)
+    no_bins = np.zeros(1, dtype=np.int32)
+    workers.map(lambda c, lo, hi: kr._bin_lines(L, lo, hi, W, H, tile_w, tile_h, n_tx, counts[c], none, no_bins,
+                                                False), [(c, lo, hi) for c, (lo, hi) in enumerate(pieces)])
+    line_start = np.zeros(n_tiles + 1, dtype=np.int64)
+    np.cumsum(counts.sum(axis=0), out=line_start[1:])
+    cursor = np.ascontiguousarray(line_start[None, :-1] + np.cumsum(counts, axis=0) - counts)
+    line_bins = np.empty(int(line_start[-1]), dtype=np.int32)
+    workers.map(lambda c, lo, hi: kr._bin_lines(L, lo, hi, W, H, tile_w, tile_h, n_tx, none, cursor[c], line_bins,
+                                                True), [(c, lo, hi) for c, (lo, hi) in enumerate(pieces)])
+    return L, line_start, line_bins, lcol

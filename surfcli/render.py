@@ -1179,7 +1179,8 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
                                  alpha=blend["alpha"], limit=blend["limit"])
     else:
         color = np.empty((height, width, 3), dtype=np.uint8)
-        registry.get()._shade_resolve(target.prim, target.planes, lbuf, *look.program.args(), int(aa), color,
+        registry.get()._shade_resolve(target.prim, target.planes, lbuf, raster.line_table(look.program),
+                                      *look.program.args(), raster.NO_BACKGROUND, True, int(aa), color,
                                       0, 0, height, width, 0, 0)
         centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
 

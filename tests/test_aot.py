@@ -173,6 +173,14 @@ def wrapper_scenario():
     render(g, RenderSettings(size=(40, 30), shade="phong", opacity=0.5))
     render(g, RenderSettings(size=(40, 30), shade="none", opacity=0.5, background=(0, 0, 0, 0)))
     render(graph("x*y", grid=(9, 9)), RenderSettings(size=(40, 30), shadows=True))     # Gouraud's one-kernel path
+    # lines in the tile-by-tile path, a background image
+    from surfcli.pipeline import constant_program
+    from surfcli.raster import LineSet, rasterize_resolved
+    lines = LineSet(points=np.array([[-0.5, -0.5, 0.0], [0.5, 0.4, 0.1]]), segments=np.array([[0, 1]], np.int32),
+                    code=np.array([1], np.int32), half_width=np.array([1.0]),
+                    colors=np.zeros((2, 3), np.float32))
+    rasterize_resolved(g.vertices, g.faces, 40, 30, 2, np.eye(4), constant_program((1, 0, 0), (0, 1, 0), (1, 1, 1)),
+                       lines=lines, background=np.ones((30, 40, 3), np.float32))
     clip, faces, var_f, var_b = random_scene(3)
     rasterize(clip, faces, 30, 20, var_f, var_b, count=True)
     rasterize(clip, faces, 30, 20, depth_test=False, threads=1)
@@ -189,7 +197,7 @@ def test_signature_table_is_what_the_wrappers_pass():
     # kernels no wrapper calls through the registry cannot disagree with the wrappers;
     # the main ones must be seen
     main = {"_project", "_setup", "_clip", "_setup_sub", "_fill_tiles", "_draw_tiles", "_shade_resolve", "_shade",
-            "_crease_fans", "_blend_tiles"}
+            "_crease_fans", "_blend_tiles", "_raster_lines", "_setup_lines", "_bin_lines"}
     assert main <= set(aot.EXPORTS) and main <= set(seen)
     wrong = []
     for name, calls in sorted(seen.items()):

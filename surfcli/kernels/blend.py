@@ -39,7 +39,7 @@ from .fill import OV_ALPHA, OV_CV, OV_FRONT, OV_KA, OV_ROW, OV_SIZE
 from .program import (BASE_TEXTURE, BLEND_DEPTH, BLEND_ORDER, OP_COUNT, OP_DRAW, OP_LIST, OP_OVER, P_ALPHA,
                       P_BASE, P_BLEND, P_COLOR, P_EXTRA, P_FLOOR,
                       P_DUV, P_FILTER, P_LINES, P_TEXALPHA, P_UV, P_WRAP, U_ALPHA_BACK, U_ALPHA_FRONT, U_BACK,
-                      U_BG, U_BG_ALPHA, U_FRONT, U_LINE)
+                      U_BG, U_BG_ALPHA, U_FRONT)
 from .shade import FAST_CONST, FAST_FACE, FAST_GENERAL, FAST_VARYINGS, _fast_mode, _shade_general
 from .texture import _texel_alpha
 
@@ -51,32 +51,35 @@ LAYER_GAP = 1e-6        # NDC depth: a triangle's computed depths lie within thi
 
 
 @kernel
-def _opaque_layer(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                  shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc):
+def _opaque_layer(prim, vbuf, lbuf, lcol, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
+                  face_mat, shadow_maps, shadow_index, shadow_info, bgimg, lines, aa, gy, gx, r0, c0, hs, ws, cbuf,
+                  acc):
     """cbuf (4, hs, ws) f4 = the premultiplied colour and the coverage of what lies behind the
-    transparent fragments at samples (r0 + j, c0 + i): a line (lbuf >= 0: its colour faded
-    toward the background by the depth cue), the opaque triangle drawn there, or the
-    background (its opacity uni[U_BG_ALPHA]: 0 for a transparent background)."""
+    transparent fragments at samples (r0 + j, c0 + i): a line (when lines, lbuf >= 0: 2k + q, its
+    colour lcol[k] faded toward the background by the depth cue q), the opaque triangle drawn
+    there, or the background (its opacity uni[U_BG_ALPHA]: 0 for a transparent background).
+    The background's colour: bgimg (H/aa, W/aa, 3) f4 per pixel, buffer sample (sj, si) being
+    the frame's (gy + sj, gx + si); or, shape (0, 0, 3), uni[U_BG:U_BG+3]."""
     if _fast_mode(prog) == FAST_GENERAL:
         _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
                        shadow_maps, shadow_index, shadow_info, r0, c0, hs, ws, cbuf, acc)
-    _opaque_samples(prim, vbuf, lbuf, prog, uni, face_f, face_b, r0, c0, hs, ws, cbuf)
+    _opaque_samples(prim, vbuf, lbuf, lcol, prog, uni, face_f, face_b, bgimg, lines, aa, gy, gx, r0, c0, hs, ws,
+                    cbuf)
 
 
 @kernel
-def _opaque_samples(prim, vbuf, lbuf, prog, uni, face_f, face_b, r0, c0, hs, ws, cbuf):
+def _opaque_samples(prim, vbuf, lbuf, lcol, prog, uni, face_f, face_b, bgimg, lines, aa, gy, gx, r0, c0, hs, ws,
+                    cbuf):
     """:func:`_opaque_layer`'s per-sample part (a kernel of its own, calling only inlined
     helpers, so that Numba prunes its reference counts: none per sample)."""
     fast = _fast_mode(prog)
-    lines = prog[P_LINES] == 1
     cv = prog[P_COLOR]
+    has_bg = bgimg.shape[0] > 0
+    nl = lcol.shape[0]
     ba = np.float32(uni[U_BG_ALPHA])
-    bg0 = np.float32(uni[U_BG]) * ba
-    bg1 = np.float32(uni[U_BG + 1]) * ba
-    bg2 = np.float32(uni[U_BG + 2]) * ba
-    ln0 = np.float32(uni[U_LINE])
-    ln1 = np.float32(uni[U_LINE + 1])
-    ln2 = np.float32(uni[U_LINE + 2])
+    ubg0 = np.float32(uni[U_BG]) * ba
+    ubg1 = np.float32(uni[U_BG + 1]) * ba
+    ubg2 = np.float32(uni[U_BG + 2]) * ba
     one = np.float32(1.0)
     f0 = np.float32(uni[U_FRONT])
     f1 = np.float32(uni[U_FRONT + 1])
@@ -86,14 +89,29 @@ def _opaque_samples(prim, vbuf, lbuf, prog, uni, face_f, face_b, r0, c0, hs, ws,
     k2 = np.float32(uni[U_BACK + 2])
     for j in range(hs):
         sj = r0 + j
+        pj = (gy + sj) // aa
         for i in range(ws):
             si = c0 + i
             p = prim[sj, si]
-            if lines and lbuf[sj, si] >= 0.0:
-                q = lbuf[sj, si]
-                cbuf[0, j, i] = (one - q) * ln0 + q * bg0
-                cbuf[1, j, i] = (one - q) * ln1 + q * bg1
-                cbuf[2, j, i] = (one - q) * ln2 + q * bg2
+            if has_bg:
+                pi = (gx + si) // aa
+                bg0 = bgimg[pj, pi, 0] * ba
+                bg1 = bgimg[pj, pi, 1] * ba
+                bg2 = bgimg[pj, pi, 2] * ba
+            else:
+                bg0 = ubg0
+                bg1 = ubg1
+                bg2 = ubg2
+            v = lbuf[sj, si] if lines else np.float32(-1.0)
+            if v >= 0.0:
+                # 2k + q: colour code k, depth cue q
+                k = int(v * 0.5)
+                q = v - np.float32(2 * k)
+                if k >= nl:
+                    k = nl - 1
+                cbuf[0, j, i] = (one - q) * lcol[k, 0] + q * bg0
+                cbuf[1, j, i] = (one - q) * lcol[k, 1] + q * bg1
+                cbuf[2, j, i] = (one - q) * lcol[k, 2] + q * bg2
                 cbuf[3, j, i] = (one - q) + q * ba
             elif p < 0:
                 cbuf[0, j, i] = bg0
@@ -381,9 +399,9 @@ def _sort_lists(first, ns, lz, lp, order):
 
 @kernel
 def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque, bins, tri, sv, var_f, var_b, nd,
-                 depth, prim, vbuf, lbuf, cnt, frame, scratch, mrow, wrow,
+                 depth, prim, vbuf, lbuf, lcol, cnt, frame, scratch, mrow, wrow,
                  prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                 shadow_maps, shadow_index, shadow_info, aa, out, limit, stats):
+                 shadow_maps, shadow_index, shadow_info, bgimg, aa, out, limit, stats):
     """Draw the tiles of the queue (taken with cursor, as :func:`surfcli.kernels.fill._draw_tiles`
     does) with exact transparency (see the module docstring) into out (H/aa, W/aa, 3 or 4) u1.
 
@@ -391,12 +409,15 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
     n_opaque (pid >> 1) are opaque, and come first.  Not frame: depth, prim, vbuf are one
     tile's buffers (tile_h, tile_w), cleared here and drawn into by the opaque triangles, and
     cnt (tile_h, tile_w) i4.  frame: they are the whole frame's, the opaque triangles (skipped
-    here) and the lines (lbuf, when prog[P_LINES]) drawn into them already, and cnt is (H, W) i4.  limit: the most
+    here) and the lines (lbuf, when prog[P_LINES]: 2k + q per line sample, drawn in the colours lcol (c, 3) f4)
+    drawn into them already, and cnt is (H, W) i4.  bgimg (H/aa, W/aa, 3) f4: the background's colour per pixel,
+    or (0, 0, 3) for uni[U_BG:U_BG+3] (its opacity is uni[U_BG_ALPHA] either way).  limit: the most
     fragments one tile may list.  stats (STATS,) i8, shared: see STATS.  Returns the number
     of fragments generated.
     """
     frags = 0
     kx = prog[P_EXTRA]
+    lines = frame and prog[P_LINES] == 1
     planes = vbuf.shape[0]
     by_order = prog[P_BLEND] == BLEND_ORDER
     mat_lod = _lod_sizes(prog, levels, mat_lv)
@@ -451,8 +472,9 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
             # the tile's transparent triangles lie in depth ranges that do not overlap: each
             # sample's fragments come in their order, so they are gathered triangle by
             # triangle, nearest first, with no lists (the same numbers as the lists give)
-            _opaque_layer(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                          face_mat, shadow_maps, shadow_index, shadow_info, r0, c0, h, w, cbuf, acc)
+            _opaque_layer(prim, vbuf, lbuf, lcol, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
+                          mat_lv, face_mat, shadow_maps, shadow_index, shadow_info, bgimg, lines, aa, oy, ox, r0, c0,
+                          h, w, cbuf, acc)
             _clear_gathered(acc5, h, w)
             ov[OV_ROW] = r0
             ov[OV_ROW + 1] = c0
@@ -470,8 +492,9 @@ def _blend_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, n_opaque
             frags += _fill_tile(split, hi, row0, row1, col0, col1, ox, oy, bins, tri, sv, var_f, var_b, nd, kx, face_mat,
                                 mat_lod, depth, prim, vbuf, cnt, lz, lp, lv, acc5, ov, OP_COUNT, False, scratch, mrow,
                                 wrow)
-        _opaque_layer(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                      face_mat, shadow_maps, shadow_index, shadow_info, r0, c0, h, w, cbuf, acc)
+        _opaque_layer(prim, vbuf, lbuf, lcol, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
+                      face_mat, shadow_maps, shadow_index, shadow_info, bgimg, lines, aa, oy, ox, r0, c0, h, w, cbuf,
+                      acc)
         # the tile's lists are made, shaded and composited a strip of columns at a time, each
         # strip's lists about STRIP_FRAGMENTS long: they stay in the cache (a whole tile's would
         # not, and every fragment stored would miss it), and memory is the largest strip's

@@ -14,9 +14,11 @@ per sample step (d/dx then d/dy, planes K + 2k and K + 2k + 1): texture
 coordinates need them for the mip level.
 
 :func:`_fill_tiles` fills whole-frame buffers (multi-pass renders: lines drawn
-after the triangles); :func:`_draw_tiles` fills one tile's buffers at a time
-and hands each tile to the shade stage (:func:`surfcli.kernels.shade._shade_resolve`)
-as soon as it is drawn, so a frame needs no full-size sample buffers.
+after the triangles); :func:`_draw_tiles` fills one tile's buffers at a time,
+draws the tile's lines over them (segments set up and binned to the tiles
+beforehand, see :mod:`surfcli.kernels.lines`) and hands each tile to the
+shade stage (:func:`surfcli.kernels.shade._shade_resolve`) as soon as it is
+drawn, so a frame needs no full-size sample buffers.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from .atomic import _fetch_add
 from .program import (BASE_TEXTURE, FILTER_TRILINEAR, OP_ALWAYS, OP_COUNT, OP_DEPTH, OP_LIST, OP_OVER, OP_TEST,
                       P_BASE, P_EXTRA, P_FILTER, U_BG)
 from .raster import HALF, SUBPIXEL
+from .lines import _draw_segment
 from .shade import _shade_resolve, _to_byte
 
 # The span kernels index their rows from 0 through slices: with indices known
@@ -841,9 +844,9 @@ def _lod_sizes(prog, levels, mat_lv):
 
 @kernel
 def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri, sv, var_f, var_b, nd,
-                depth, prim, vbuf, op, scratch, mrow, wrow,
+                depth, prim, vbuf, op, scratch, mrow, wrow, lines, line_start, line_bins, lbuf, lcol,
                 prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv, face_mat,
-                shadow_maps, shadow_index, shadow_info, aa, out):
+                shadow_maps, shadow_index, shadow_info, bgimg, aa, out):
     """Fill and shade the tiles of the queue tiles (taken with cursor as in :func:`_fill_tiles`), one
     tile's buffers at a time.
 
@@ -853,14 +856,24 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     :func:`surfcli.kernels.shade._shade_resolve` with the program (prog ...
     face_mat, as there).  The sample buffers then stay in cache and a frame
     needs no full-size ones (nor a depth map: :attr:`surfcli.render.Frame.depth`
-    is a pass of its own); tile_w and tile_h must be multiples of aa.  A
-    listed tile without triangles is only cleared: out to the background
-    uni[U_BG:U_BG+3] (rounded by :func:`_to_byte`).  Returns the number of
-    fragments generated.
+    is a pass of its own); tile_w and tile_h must be multiples of aa.
+
+    Lines: lines (s, LC) f8 are segments set up by
+    :func:`surfcli.kernels.lines._setup_lines`, and a tile's are
+    line_bins[line_start[id]:line_start[id+1]] (i4, in input order; line_start
+    (n_tiles + 1,) i8).  A tile with lines clears lbuf (tile_h, tile_w) f4 to
+    -1, draws its segments after its triangles, depth-tested against them
+    (:func:`surfcli.kernels.lines._draw_segment`), and is resolved with them
+    in the colours lcol (c, 3) f4: the same bits as the whole frame's buffers
+    with the lines drawn in order.  A tile without lines never reads lbuf.
+
+    The background: bgimg (H/aa, W/aa, 3) f4 per pixel, or (0, 0, 3) for
+    uni[U_BG:U_BG+3].  A listed tile without triangles or lines is only
+    cleared: out to the background (rounded by :func:`_to_byte`).  Returns
+    the number of fragments generated.
     """
     frags = 0
     no_count = np.zeros((1, 1), dtype=np.int32)
-    no_lines = np.zeros((1, 1), dtype=np.float32)
     no_lz = np.zeros(1, dtype=np.float32)
     no_lv = np.zeros((1, 1, 1), dtype=np.float32)
     no_acc = np.zeros((1, 1, 1))
@@ -871,6 +884,7 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
     bg2 = _to_byte(uni[U_BG + 2])
     mat_lod = _lod_sizes(prog, levels, mat_lv)
     kx = prog[P_EXTRA]
+    has_bg = bgimg.shape[0] > 0
     while True:
         tt = _fetch_add(cursor, np.int64(1))
         if tt >= tiles.shape[0]:
@@ -880,11 +894,21 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
         row1 = min(H, row0 + tile_h)
         col0 = (tile % n_tx) * tile_w
         col1 = min(W, col0 + tile_w)
-        if tile_start[tile] == tile_start[tile + 1]:
+        l0 = line_start[tile]
+        l1 = line_start[tile + 1]
+        has_lines = l1 > l0
+        if tile_start[tile] == tile_start[tile + 1] and not has_lines:
             # no triangles: the background, written here so that the image is
             # cleared by the threads (and its pages first touched by them)
             for jo in range(row0 // aa, row1 // aa):
                 orow = out[jo, col0 // aa:col1 // aa]
+                if has_bg:
+                    brow = bgimg[jo, col0 // aa:col1 // aa]
+                    for io in range(orow.shape[0]):
+                        orow[io, 0] = _to_byte(np.float64(brow[io, 0]))
+                        orow[io, 1] = _to_byte(np.float64(brow[io, 1]))
+                        orow[io, 2] = _to_byte(np.float64(brow[io, 2]))
+                    continue
                 for io in range(orow.shape[0]):
                     orow[io, 0] = bg0
                     orow[io, 1] = bg1
@@ -898,12 +922,20 @@ def _draw_tiles(tiles, cursor, tile_w, tile_h, n_tx, W, H, tile_start, bins, tri
             for il in range(col1 - col0):
                 drow[il] = np.inf
                 prow[il] = -1
-        frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
-                            bins, tri, sv, var_f, var_b, nd, kx, face_mat, mat_lod, depth, prim, vbuf, no_count,
-                            no_lz, no_count, no_lv, no_acc, no_ov, op, False, scratch, mrow, wrow)
+        if tile_start[tile] < tile_start[tile + 1]:
+            frags += _fill_tile(tile_start[tile], tile_start[tile + 1], row0, row1, col0, col1, col0, row0,
+                                bins, tri, sv, var_f, var_b, nd, kx, face_mat, mat_lod, depth, prim, vbuf, no_count,
+                                no_lz, no_count, no_lv, no_acc, no_ov, op, False, scratch, mrow, wrow)
+        if has_lines:
+            for jl in range(row1 - row0):
+                lrow = lbuf[jl]
+                for il in range(col1 - col0):
+                    lrow[il] = np.float32(-1.0)
+            for q in range(l0, l1):
+                _draw_segment(lines, line_bins[q], row0, row1 - 1, col0, col1 - 1, row0, col0, depth, lbuf, True)
         ny = (row1 - row0) // aa
         nx = (col1 - col0) // aa
-        _shade_resolve(prim, vbuf, no_lines, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
-                       mat_lv, face_mat, shadow_maps, shadow_index, shadow_info, aa, out, row0 // aa, col0 // aa,
-                       ny, nx, 0, 0)
+        _shade_resolve(prim, vbuf, lbuf, lcol, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat,
+                       mat_lv, face_mat, shadow_maps, shadow_index, shadow_info, bgimg, has_lines, aa, out,
+                       row0 // aa, col0 // aa, ny, nx, 0, 0)
     return frags

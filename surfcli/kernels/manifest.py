@@ -59,8 +59,14 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("counts", I64V), ("cursor", I64V),
         ("bins", I32V), ("fill", B1), ("lo", I8), ("hi", I8))),
     "_raster_lines": ("lines", "int64", (
-        ("pos", F64M), ("m", F64M), ("seg", I32M), ("cue", F64V), ("W", I8), ("H", I8), ("hw", F8),
-        ("depth", F32M), ("lbuf", F32M), ("depth_test", B1))),
+        ("pos", F64M), ("m", F64M), ("seg", I32M), ("cue", F64V), ("code", I32V), ("hw", F64V), ("W", I8),
+        ("H", I8), ("depth", F32M), ("lbuf", F32M), ("depth_test", B1))),
+    "_setup_lines": ("lines", "void", (
+        ("pos", F64M), ("m", F64M), ("seg", I32M), ("cue", F64V), ("code", I32V), ("hw", F64V), ("W", I8),
+        ("H", I8), ("out", F64M), ("lo", I8), ("hi", I8))),
+    "_bin_lines": ("lines", "void", (
+        ("L", F64M), ("lo", I8), ("hi", I8), ("W", I8), ("H", I8), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8),
+        ("counts", I64V), ("cursor", I64V), ("bins", I32V), ("fill", B1))),
     "_vertex_normals": ("geometry", "void", (
         ("vertices", F64M), ("faces", I32M), ("out", F32M))),
     "_valid_faces": ("geometry", "int64", (
@@ -92,14 +98,15 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
         ("tile_start", I64V), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M), ("var_b", F32M),
         ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("op", I8),
-        ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
+        ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), ("lines", F64M), ("line_start", I64V),
+        ("line_bins", I32V), ("lbuf", F32M), ("lcol", F32M), *PROGRAM, ("bgimg", F32C),
         ("aa", I8), ("out", U8C))),
     "_blend_tiles": ("blend", "int64", (
         ("tiles", I32V), ("cursor", I64V), ("tile_w", I8), ("tile_h", I8), ("n_tx", I8), ("W", I8), ("H", I8),
         ("tile_start", I64V), ("n_opaque", I8), ("bins", I32V), ("tri", I32M), ("sv", F64M), ("var_f", F32M),
         ("var_b", F32M), ("nd", I8), ("depth", F32M), ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M),
-        ("cnt", I32M), ("frame", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
-        ("aa", I8), ("out", U8C), ("limit", I8), ("stats", I64V))),
+        ("lcol", F32M), ("cnt", I32M), ("frame", B1), ("scratch", F64M), ("mrow", F32V), ("wrow", F64V), *PROGRAM,
+        ("bgimg", F32C), ("aa", I8), ("out", U8C), ("limit", I8), ("stats", I64V))),
     "_layer_count": ("shadow", "void", (
         ("pts", F64M), ("faces", I32M), ("valid", U8V), ("nu", I8), ("nv", I8), ("persp", B1),
         ("start", I64V), ("cursor", I64V), ("data", F32V), ("alpha", F32V), ("fill", B1))),
@@ -109,7 +116,7 @@ KERNELS: dict[str, tuple[str, str, tuple[tuple[str, str], ...]]] = {
         ("lit_f", F32M), ("lit_b", F32M), ("prelit_f", B1), ("prelit_b", B1), ("out_f", F32M), ("out_b", F32M),
         ("lo", I8), ("hi", I8))),
     "_shade_resolve": ("shade", "void", (
-        ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M), *PROGRAM,
+        ("prim", I32M), ("vbuf", F32C), ("lbuf", F32M), ("lcol", F32M), *PROGRAM, ("bgimg", F32C), ("lines", B1),
         ("aa", I8), ("out", U8C), ("oy", I8), ("ox", I8), ("ny", I8), ("nx", I8), ("sy0", I8), ("sx0", I8))),
 }
 

@@ -33,7 +33,8 @@ P_DUV = 8           # planes of their derivatives per sample step: ds/dx, ds/dy,
 P_FILTER = 9        # FILTER_*
 P_WRAP = 10         # WRAP_*
 P_ORTHO = 11        # 1: the eye vector is (0, 0, 1)
-P_LINES = 12        # 1: the line buffer holds line samples (drawn on top)
+P_LINES = 12        # 1: the whole-frame line buffer holds line samples (drawn on top), for the blend of
+                    # surfcli.kernels.blend (the shade stage's _shade_resolve takes its own flag)
 P_FACE = 13         # 1: face tables are indexed by face (else one row per side)
 P_ALPHA = 14        # varying plane of a per-vertex opacity (PLY RGBA colours), -1 for none
 P_BLEND = 15        # how fragment lists are composited: BLEND_DEPTH (exact) or BLEND_ORDER (drawing order)
@@ -91,6 +92,22 @@ U_ALPHA_BACK = 20   # the inner side's
 U_BG_ALPHA = 21     # the background's opacity: 1, or 0 for --background none
 U_FLOOR = 22        # the floor's colour (3), with P_FLOOR
 UNI_SIZE = 25
+
+# ---- the columns of a set-up line segment (one row of surfcli.kernels.lines._setup_lines's output)
+L_XA = 0            # end a: sample x, y, NDC z
+L_YA = 1
+L_ZA = 2
+L_XB = 3            # end b
+L_YB = 4
+L_ZB = 5
+L_IWA = 6           # 1/w of each end
+L_IWB = 7
+L_QA = 8            # cue/w of each end
+L_QB = 9
+L_HW = 10           # half the width, in samples
+L_CODE = 11         # 2k, k the colour code (a row of the line colour table)
+L_OK = 12           # 1: drawn; 0: nothing to draw (behind the eye, beyond the far plane, off the grid)
+LC = 13
 
 # ---- shadow_info columns: one row per shadow-casting light (see surfcli.shadows)
 S_LIGHT = 0         # the light's row in the light table (its index in the lighting loop)

@@ -1,11 +1,14 @@
 """The shade stage: each sample's colour from a program, box-filtered into pixels.
 
 The fill leaves, per sample, the primitive id (2 * face + back, -1 for
-none), the interpolated varyings and, for lines, a line buffer.
-:func:`_shade_resolve` colours each sample by the program (see
-:mod:`surfcli.kernels.program`) and averages each aa x aa block of samples
-into an 8-bit pixel.  Only visible samples are shaded, once each: shading is
-deferred until the tile is drawn.
+none), the interpolated varyings and, for lines, a line buffer (2k + q per
+line sample: colour code k into a line colour table, depth cue q; -1 for
+none, see :mod:`surfcli.kernels.lines`).  :func:`_shade_resolve` colours
+each sample by the program (see :mod:`surfcli.kernels.program`) -- a line
+sample in its line colour faded toward the background by q, an empty sample
+in the background (uniform, or an image's pixel) -- and averages each
+aa x aa block of samples into an 8-bit pixel.  Only visible samples are
+shaded, once each: shading is deferred until the tile is drawn.
 
 A general program is evaluated in two passes over a band of samples:
 :func:`_base_pass`, the base colour c0 (the side's colour, a vertex colour or a
@@ -30,9 +33,9 @@ import numpy as np
 from . import kernel
 from .lighting import _light_sum
 from .program import (BASE_LIT, BASE_MAP, BASE_TEXTURE, BASE_VERTEX, P_BASE, P_COLOR, P_DUV, P_FILTER, P_FLOOR,
-                      P_LIGHT, P_LINES, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_SHADOW_TERMS, P_SHADOW_RATIO,
+                      P_LIGHT, P_NORMAL, P_ORTHO, P_POS, P_SHADE, P_SHADOW_TERMS, P_SHADOW_RATIO,
                       P_SHADOWS, P_UV, P_VALUE, P_WRAP, S_LIGHT, SHADE_FACE, SHADE_NONE, SHADE_PIXEL,
-                      SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FLOOR, U_FRONT, U_KS, U_LINE, U_NAN, U_SHININESS)
+                      SHADE_VERTEX, U_BACK, U_BG, U_CLIM, U_FLOOR, U_FRONT, U_KS, U_NAN, U_SHININESS)
 from .shadow import _shadow_pass
 from .texture import _texture_pass
 
@@ -423,16 +426,20 @@ BAND = 16          # output rows shaded at a time (the general program's colour 
 
 
 @kernel
-def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
-                   face_mat, shadow_maps, shadow_index, shadow_info, aa, out, oy, ox, ny, nx, sy0, sx0):
+def _shade_resolve(prim, vbuf, lbuf, lcol, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
+                   face_mat, shadow_maps, shadow_index, shadow_info, bgimg, lines, aa, out, oy, ox, ny, nx, sy0, sx0):
     """Write out[oy:oy+ny, ox:ox+nx] ((H, W, 3) u1): each pixel the mean of its aa x aa samples' colours.
 
     Output pixel (oy + j, ox + i) averages samples (sy0 + j aa + dj, sx0 + i aa + di),
     0 <= dj, di < aa, of prim (Hs, Ws) i4, vbuf (K, Hs, Ws) f4 and, when
-    prog[P_LINES], lbuf (Hs, Ws) f4 (a line sample's depth-cue value, -1 for
-    none: the line colour blended toward the background by it).  The
-    program: prog (PROG_SIZE,) i8, uni (UNI_SIZE,) f8, lights (L, 12) f8 (eye
-    space), face_f / face_b (F, 3 or 6) f4 per-face tables of each side,
+    lines, lbuf (Hs, Ws) f4: a line sample's 2k + q (see
+    :mod:`surfcli.kernels.lines`), -1 for none, drawn in colour lcol[k]
+    ((c, 3) f4) blended toward the background by the depth cue q; without
+    lines lbuf is not read.  The background: bgimg (H, W, 3) f4, an RGB
+    colour per output pixel (indexed by the output's own pixel), or of shape
+    (0, 0, 3) for the uniform uni[U_BG:U_BG+3]; with one, the one-sample
+    fast resolve is not used.  The program: prog (PROG_SIZE,) i8, uni
+    (UNI_SIZE,) f8, lights (L, 12) f8 (eye space), face_f / face_b (F, 3 or 6) f4 per-face tables of each side,
     cmap (256, 3) f4, texels (N, 4) u1, levels (V, 3) i8, mat (k, 6) f4
     material colours, mat_lv (k, 2) i8 each material's (first level, count),
     face_mat (m,) i4 each face's material; shadow_maps (f4), shadow_index (i8) and
@@ -442,15 +449,13 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
     colour, then light) into a colour buffer, which the resolve then reads.
     """
     fast = _fast_mode(prog)
-    lines = prog[P_LINES] == 1
     cv = prog[P_COLOR]
+    has_bg = bgimg.shape[0] > 0
+    nl = lcol.shape[0]
     # colours held as float32, as the buffers hold them
-    bg0 = np.float32(uni[U_BG])
-    bg1 = np.float32(uni[U_BG + 1])
-    bg2 = np.float32(uni[U_BG + 2])
-    ln0 = np.float32(uni[U_LINE])
-    ln1 = np.float32(uni[U_LINE + 1])
-    ln2 = np.float32(uni[U_LINE + 2])
+    ubg0 = np.float32(uni[U_BG])
+    ubg1 = np.float32(uni[U_BG + 1])
+    ubg2 = np.float32(uni[U_BG + 2])
     inv = 1.0 / (aa * aa)
     band = min(ny, BAND)
     cbuf = np.zeros((3, band * aa if fast == FAST_GENERAL else 1, nx * aa if fast == FAST_GENERAL else 1),
@@ -462,7 +467,7 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
         if fast == FAST_GENERAL:
             _shade_general(prim, vbuf, prog, uni, lights, face_f, face_b, cmap, texels, levels, mat, mat_lv,
                            face_mat, shadow_maps, shadow_index, shadow_info, r0, sx0, nb * aa, nx * aa, cbuf, acc)
-        if aa == 1 and not lines:
+        if aa == 1 and not lines and not has_bg:
             _resolve_one(prim, vbuf, face_f, face_b, uni, fast, cv, cbuf, r0, sx0, nb, nx, out, oy + b0, ox)
             continue
         for jo in range(b0, b0 + nb):
@@ -472,11 +477,27 @@ def _shade_resolve(prim, vbuf, lbuf, prog, uni, lights, face_f, face_b, cmap, te
                 r = 0.0
                 g = 0.0
                 b = 0.0
+                if has_bg:
+                    bg0 = bgimg[j, i, 0]
+                    bg1 = bgimg[j, i, 1]
+                    bg2 = bgimg[j, i, 2]
+                else:
+                    bg0 = ubg0
+                    bg1 = ubg1
+                    bg2 = ubg2
                 for sj in range(sy0 + jo * aa, sy0 + jo * aa + aa):
                     for si in range(sx0 + io * aa, sx0 + io * aa + aa):
                         p = prim[sj, si]
-                        if lines and lbuf[sj, si] >= 0.0:
-                            q = lbuf[sj, si]
+                        v = lbuf[sj, si] if lines else np.float32(-1.0)
+                        if v >= 0.0:
+                            # 2k + q: colour code k, depth cue q
+                            k = int(v * 0.5)
+                            q = v - np.float32(2 * k)
+                            if k >= nl:
+                                k = nl - 1
+                            ln0 = lcol[k, 0]
+                            ln1 = lcol[k, 1]
+                            ln2 = lcol[k, 2]
                             c0 = ln0 + q * (bg0 - ln0)
                             c1 = ln1 + q * (bg1 - ln1)
                             c2 = ln2 + q * (bg2 - ln2)

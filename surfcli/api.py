@@ -281,7 +281,60 @@ def _coercers() -> MappingProxyType:
         "texture_wrap": _choice("repeat", "clamp"),
         "opacity": _unit_interval, "back_opacity": _unit_interval,
         "shadows": _flag, "shadow_softness": _softness, "floor": _flag, "floor_color": _opaque_color,
+        "axes": _choice("box", "panes", "none"), "aspect": _aspect, "xlabel": _text, "ylabel": _text,
+        "zlabel": _text, "title": _text, "clabel": _text, "font_size": _font_size, "text_color": _opaque_color,
+        "colorbar": _flag, "zrange": _zrange, "contours": _contours, "contour_base": _flag,
+        "contour_color": _opaque_color, "contour_labels": _flag,
     })
+
+
+def _aspect(name, value):
+    from .axes import parse_aspect
+    return parse_aspect(value)
+
+
+def _text(name, value):
+    """Text drawn in the picture: control characters dropped, at most surfcli.text.MAX_TEXT characters."""
+    from .text import clean
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be text, got {type(value).__name__}")
+    clean(value, f"the {name}")
+    return value
+
+
+def _font_size(name, value):
+    from .render import MAX_FONT_SIZE
+    x = _number()(name, value)
+    if not 1 <= x <= MAX_FONT_SIZE:
+        raise ValueError(f"{name} must be between 1 and {MAX_FONT_SIZE:g} pixels, got {value!r}")
+    return x
+
+
+def _zrange(name, value):
+    lo, hi = _check_range("z", value)
+    if not lo < hi:
+        raise ValueError(f"zrange must run upwards (A < B), got {lo:g}:{hi:g}")
+    return (lo, hi)
+
+
+def _contours(name, value):
+    """A count of nice levels, or levels: 10, "10", "0,0.5,1", [0, 0.5, 1] (see surfcli.contours.parse_contours)."""
+    from .contours import MAX_CONTOURS, parse_contours
+    if isinstance(value, str):
+        return parse_contours(value)
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a count or levels, got {value!r}")
+    if isinstance(value, (int, np.integer)):
+        if not 1 <= value <= MAX_CONTOURS:
+            raise ValueError(f"{name}: the count must be 1..{MAX_CONTOURS}, got {value}")
+        return int(value)
+    try:
+        levels = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a count or a list of levels, got {value!r}") from None
+    if not levels or len(levels) > MAX_CONTOURS or not all(math.isfinite(v) for v in levels):
+        raise ValueError(f"{name} must be 1..{MAX_CONTOURS} finite levels, got {value!r}")
+    return tuple(sorted(set(levels)))
 
 
 def _softness(name, value):
@@ -495,31 +548,116 @@ def _xyz(mesh: Mesh) -> dict:
     return {"x": mesh.vertices[:, 0], "y": mesh.vertices[:, 1], "z": mesh.vertices[:, 2]}
 
 
-def plot(expr: str, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), color_by=None, **options) -> Frame:
+#: the defaults of ``plot`` that differ from the other sources': a graph gets axes, in a box
+PLOT_DEFAULTS = {"axes": "box", "aspect": "box"}
+
+
+def plot(expr, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), color_by=None, colors=None, **options) -> Frame:
     """Render the graph of z = expr(x, y) over x = (a, b), y = (c, d) on grid = (nx, ny) samples.
 
-    color_by: the colour map's value, an expression of x, y and z (default z
-    when a colour map is given; giving it picks viridis unless ``colormap``
-    says otherwise).  Everything is validated, and the memory budget checked,
-    before the grid is built.
+    expr: one expression (text or a Python function of x and y), or a list of them: several
+    surfaces in one plot, as gnuplot's ``splot f, g``, hidden against each other by one depth
+    buffer, each in its own colour (``colors``, else the qualitative palette
+    :data:`surfcli.overlay.PALETTE`) and named in a key.  color_by: the colour map's value, an
+    expression of x, y and z (default z when a colour map is given; giving it picks viridis
+    unless ``colormap`` says otherwise).  A graph has axes in a box (``axes="box"``,
+    ``aspect="box"``) unless the options say otherwise; without ``zrange``, a few values far
+    outside the rest (a pole) are left out of the picture (:func:`surfcli.zclip.bulk_range`),
+    with a warning.  Everything is validated, and the memory budget checked, before the grid is built.
     """
     from .sources.function import graph
+    exprs = list(expr) if isinstance(expr, (list, tuple)) else [expr]
+    if not exprs:
+        raise ValueError("plot needs at least one expression")
+    options = {**PLOT_DEFAULTS, **{k: v for k, v in options.items() if v is not None}}
     settings = settings_from(**options)
     cf, settings = _color_by(color_by, PLOT_VALUES, settings)
-    f, rx, ry, (nx, ny) = check_plot(expr, x, y, grid, settings)
+    checked = [check_plot(e, x, y, grid, settings) for e in exprs]
+    if len(exprs) > 1:
+        nx, ny = checked[0][3]
+        preflight(settings, "graph", (nx, ny * len(exprs)), [c[0] for c in checked])
+    if colors is not None:
+        if isinstance(colors, str) or (isinstance(colors, tuple) and colors and isinstance(colors[0], (int, float))):
+            colors = [colors]
+        colors = [tuple(_color("colors", c)) for c in colors] or None
     jit = _warm()
     t = time.perf_counter()
-    try:
-        mesh = graph(f, rx, ry, (nx, ny))
-    except MeshError:
-        xs, ys = np.linspace(rx[0], rx[1], nx)[None, :], np.linspace(ry[0], ry[1], ny)[:, None]
-        z = f(x=xs, y=ys)
-        raise _nothing_to_draw([np.broadcast_to(xs, z.shape), np.broadcast_to(ys, z.shape), z]) from None
-    _set_values(mesh, cf, _xyz(mesh))
-    if settings.style.endswith("lines"):
-        from .sources.function import graph_lines
-        mesh.extras["lines"] = graph_lines(f, rx, ry, settings.lines, (nx, ny))
+    meshes = []
+    for f, rx, ry, (nx, ny) in checked:
+        try:
+            mesh = graph(f, rx, ry, (nx, ny))
+        except MeshError:
+            xs, ys = np.linspace(rx[0], rx[1], nx)[None, :], np.linspace(ry[0], ry[1], ny)[:, None]
+            z = f(x=xs, y=ys)
+            raise _nothing_to_draw([np.broadcast_to(xs, z.shape), np.broadcast_to(ys, z.shape), z]) from None
+        _set_values(mesh, cf, _xyz(mesh))
+        if settings.style.endswith("lines"):
+            from .sources.function import graph_lines
+            mesh.extras["lines"] = graph_lines(f, rx, ry, settings.lines, (nx, ny))
+        meshes.append(mesh)
+    from dataclasses import replace
+    if len(meshes) == 1:
+        mesh = meshes[0]
+        if colors:
+            settings = replace(settings, color=colors[0])
+    else:
+        mesh = _combined(meshes, [c[0] for c in checked], colors, settings)
+        settings = replace(settings, color=None)         # the surfaces' colours are the mesh's
+    settings = _spike_range(mesh, settings)
     return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
+
+
+def _combined(meshes: list, fns: list, colors, settings: RenderSettings) -> Mesh:
+    """Several graphs as one mesh: each in its colour (per-vertex), the key's entries in extras."""
+    from .overlay import palette
+    rgba = [c + (1.0,) for c in palette(len(meshes))]
+    given = list(colors or ([settings.color] if settings.color is not None else []))
+    rgba = [tuple(given[i]) if i < len(given) else rgba[i] for i in range(len(meshes))]
+    rgb = [c[:3] for c in rgba]
+    offsets = np.cumsum([0] + [m.n_vertices for m in meshes])
+    vertices = np.concatenate([m.vertices for m in meshes])
+    faces = np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]).astype(np.int32)
+    normals = np.concatenate([m.vertex_normals() for m in meshes]).astype(np.float32)
+    uv = np.concatenate([m.uv for m in meshes]) if all(m.uv is not None for m in meshes) else None
+    cols = np.concatenate([np.broadcast_to(np.round(np.asarray(c, dtype=np.float64) * 255).astype(np.uint8),
+                                           (m.n_vertices, 4)) for m, c in zip(meshes, rgba)])
+    extras = {"legend": [(getattr(f, "text", str(f)), c) for f, c in zip(fns, rgb)]}
+    if any("color_values" in m.extras for m in meshes):
+        extras["color_values"] = np.concatenate([m.extras.get("color_values", m.vertices[:, 2]) for m in meshes])
+    if any("lines" in m.extras for m in meshes):
+        pts, segs, n = [], [], 0
+        for m in meshes:
+            p, sg = m.extras["lines"]
+            pts.append(p)
+            segs.append(np.asarray(sg) + n)
+            n += len(p)
+        extras["lines"] = (np.concatenate(pts), np.concatenate(segs).astype(np.int32))
+    return Mesh(vertices, faces, normals=normals, uv=uv, colors=cols, name=", ".join(m.name for m in meshes),
+                extras=extras)
+
+
+def _spike_range(mesh: Mesh, settings: RenderSettings) -> RenderSettings:
+    """Settings with a z range that leaves out a graph's spikes (see surfcli.zclip.bulk_range), with a
+    warning saying so, unless a z range is given."""
+    if settings.zrange is not None:
+        return settings
+    from .zclip import bulk_range
+    z = mesh.vertices[:, 2]
+    z = z[np.isfinite(z)]
+    rng = bulk_range(z)
+    if rng is None:
+        return settings
+    from dataclasses import replace
+    from .notices import warn
+    lo, hi = rng
+    far = []
+    if float(z.max()) > hi:
+        far.append(f"up to {float(z.max()):.3g} lie far above")
+    if float(z.min()) < lo:
+        far.append(f"down to {float(z.min()):.3g} lie far below")
+    warn(f"z values {' and '.join(far)} the bulk of the surface; showing z in {lo:.4g}:{hi:.4g} "
+         "(set --zrange to choose)")
+    return replace(settings, zrange=(lo, hi))
 
 
 def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), color_by=None,
@@ -614,12 +752,13 @@ def render_mesh(mesh: Mesh, color_by=None, **options) -> Frame:
     return render(mesh, settings)
 
 
-def save(frame: Frame, image=None, depth=None, mesh=None, camera=None) -> dict:
+def save(frame: Frame, image=None, depth=None, mesh=None, camera=None, axes=None) -> dict:
     """Write a frame's outputs atomically, all or none; returns {"write": seconds}.
 
     image: png/jpg/bmp/tiff path; depth: .npy of eye depth; mesh: .ply/.obj/.stl/.tri
     of the triangles as rasterized (with the outer side's Gouraud colours);
-    camera: .json of the camera used.  Every file is written to a temporary file
+    camera: .json of the camera used; axes: .json of what the overlay drew (``Frame.axes``: ticks,
+    title, colour bar; see surfcli.overlay).  Every file is written to a temporary file
     in its folder first; only when all of them are written are they renamed into
     place, so a failure leaves every existing file as it was.
     """
@@ -634,6 +773,8 @@ def save(frame: Frame, image=None, depth=None, mesh=None, camera=None) -> dict:
             write_mesh(mesh, frame, stage=stage)
         if camera is not None:
             output.write_json(camera, frame.camera.to_dict(), stage=stage)
+        if axes is not None:
+            output.write_json(axes, frame.axes if frame.axes is not None else {"ticks": []}, stage=stage)
     return {"write": time.perf_counter() - t}
 
 

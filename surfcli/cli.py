@@ -184,6 +184,45 @@ class LightType(click.ParamType):
             self.fail(str(exc), param, ctx)
 
 
+class AspectType(click.ParamType):
+    name = "box|equal|X,Y,Z"
+
+    def convert(self, value, param, ctx):
+        if not isinstance(value, str):
+            return value
+        from .axes import parse_aspect
+        try:
+            return parse_aspect(value)
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+class TextType(click.ParamType):
+    """Text drawn in the picture (at most surfcli.text.MAX_TEXT characters)."""
+    name = "TEXT"
+
+    def convert(self, value, param, ctx):
+        from .text import clean
+        try:
+            clean(value, param.opts[-1] if param is not None else "text")
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+        return value
+
+
+class ContoursType(click.ParamType):
+    name = "N|L1,L2,..."
+
+    def convert(self, value, param, ctx):
+        if not isinstance(value, str):
+            return value
+        from .contours import parse_contours
+        try:
+            return parse_contours(value)
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
 class BytesType(click.ParamType):
     name = "SIZE"
 
@@ -360,9 +399,11 @@ def _render_options(fn, kind, default_output):
         click.option("--ambient", type=FloatType(), default=None, metavar="I",
                      help="Ambient intensity, lighting every side alike (0: none).  [default: 0.25, with the "
                           "default lights or with --light lights that include no ambient one]"),
-        click.option("--color", type=ColorType(), default=None,
-                     help=f"{text['color']}: a CSS name (steelblue), #rrggbb, #rrggbbaa or R,G,B in 0..1.  "
-                          f"[default: {text['color_default']}]"),
+        click.option("--color", type=ColorType(), default=None, multiple=kind == "plot",
+                     help=f"{text['color']}: a CSS name (steelblue), #rrggbb, #rrggbbaa or R,G,B in 0..1"
+                          + ("; repeat it to colour several surfaces, in order" if kind == "plot" else "")
+                          + f".  [default: {text['color_default']}"
+                          + ("; several surfaces: matplotlib's tab10 palette" if kind == "plot" else "") + "]"),
         click.option("--back-color", type=ColorType(), default=None,
                      help=f"{text['back_color']}  [default: the same as --color]"),
         click.option("--background", type=ColorType(allow_none=True), default="white", show_default=True,
@@ -407,6 +448,46 @@ def _render_options(fn, kind, default_output):
                      help="The hiding fill's colour.  [default: the background]"),
         click.option("--depth-cue", type=FloatType(), default=0.0, show_default=True,
                      help="0..1: lines fade toward the background with depth; 0 = off."),
+        click.option("--axes", type=click.Choice(["box", "panes", "none"]),
+                     default="box" if kind == "plot" else "none", show_default=True,
+                     help="Axes: the data's bounding box with ticks and numbers on three edges (the x and y "
+                          "axes along the floor edges nearer the viewer, z up a side edge, as matplotlib "
+                          "chooses them); panes: matplotlib's look, grey back panes with grid lines; none."),
+        click.option("--aspect", type=AspectType(), default="box" if kind == "plot" else "equal",
+                     show_default=True,
+                     help="Proportions of the drawn box: box (4:4:3, as matplotlib), equal (the data's true "
+                          "proportions) or X,Y,Z.  The labels show the data's values."),
+        click.option("--xlabel", type=TextType(), default="x", show_default=True, help="The x axis' label."),
+        click.option("--ylabel", type=TextType(), default="y", show_default=True, help="The y axis' label."),
+        click.option("--zlabel", type=TextType(), default="z", show_default=True, help="The z axis' label."),
+        click.option("--title", type=TextType(), default=None, help="A title above the plot."),
+        click.option("--font-size", type=FloatType(0), default=None, metavar="PX",
+                     help="Size of the tick labels in pixels (labels the same, the title 1.2x).  "
+                          "[default: 2.4% of the image height, 14 at 800x600]"),
+        click.option("--text-color", type=ColorType(), default=None,
+                     help="Colour of the text, the box and the tick marks.  [default: black]"),
+        click.option("--colorbar/--no-colorbar", default=None,
+                     help="A colour bar of --colormap at the right, with ticks over the value range.  "
+                          "[default: on with a colour map and axes]"),
+        click.option("--clabel", type=TextType(), default=None, help="The colour bar's label."),
+        click.option("--zrange", type=RangeType(), default=None, metavar="A:B",
+                     help="Cut the surface at z = A and z = B (triangles are cut exactly at the planes).  "
+                          + ("[default: everything, except a few values far outside the rest (a pole), which "
+                             "are left out, with a warning]" if kind == "plot" else "[default: everything]")),
+        click.option("--contours", type=ContoursType(), default=None, metavar="N|L1,L2,...",
+                     help="Contour lines of the --color-by value (default z) on the surface: about N levels at "
+                          "nice values, or the levels given (a number with a comma or a point, such as 2.5 or "
+                          "10, is one level)."),
+        click.option("--contour-base", is_flag=True,
+                     help="Also draw the contour lines projected onto the box's floor (gnuplot's "
+                          "'set contour base')."),
+        click.option("--contour-color", type=ColorType(), default=None,
+                     help="Colour of the contour lines.  [default: #1a1a1a]"),
+        click.option("--contour-labels", is_flag=True,
+                     help="Write each level's value on its contour line, where there is room."),
+        click.option("--axes-out", type=click.Path(dir_okay=False), default=None,
+                     help="Write what the axes drew to a JSON file: each tick's axis, value, label, world "
+                          "position and pixel, and the label boxes; the title's and the colour bar's."),
         click.option("--depth-out", type=click.Path(dir_okay=False), default=None,
                      help="Write eye-space depth (float32 .npy, +inf where empty)."),
         click.option("--mesh-out", type=click.Path(dir_okay=False), default=None,
@@ -435,12 +516,13 @@ class SurfcliError(click.ClickException):
 
 
 def _known_errors():
+    from .axes import LayoutError
     from .camera import CameraError
     from .mesh import MeshError
     from .output import OutputError
     from .render import BudgetError
     from .sources.expression import ExpressionError
-    return (CameraError, MeshError, OutputError, BudgetError, ExpressionError, MemoryError)
+    return (CameraError, MeshError, OutputError, BudgetError, ExpressionError, LayoutError, MemoryError)
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -495,6 +577,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         "depth": (opts["depth_out"], "depth", "--depth-out"),
         "mesh": (opts["mesh_out"], "mesh", "--mesh-out"),
         "camera": (opts["camera_out"], "json", "--camera-out"),
+        "axes": (opts["axes_out"], "json", "--axes-out"),
     }
     inputs = [Path(p) for p in inputs] + ([Path(opts["camera_in"])] if opts["camera_in"] else [])
     paths = {}
@@ -534,12 +617,19 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
                     texture=opts["texture"], texture_filter=opts["texture_filter"],
                     texture_wrap=opts["texture_wrap"], opacity=opts["opacity"], back_opacity=opts["back_opacity"],
                     shadows=opts["shadows"], shadow_softness=opts["shadow_softness"], floor=opts["floor"],
-                    floor_color=opts["floor_color"])
+                    floor_color=opts["floor_color"], axes=opts["axes"], aspect=opts["aspect"],
+                    xlabel=opts["xlabel"], ylabel=opts["ylabel"], zlabel=opts["zlabel"], title=opts["title"],
+                    font_size=opts["font_size"], text_color=opts["text_color"], colorbar=opts["colorbar"],
+                    clabel=opts["clabel"], zrange=opts["zrange"], contours=opts["contours"],
+                    contour_base=opts["contour_base"], contour_color=opts["contour_color"],
+                    contour_labels=opts["contour_labels"])
     if opts["color_by"] is not None and opts["colormap"] is None:
         settings["colormap"] = "viridis"
+    if opts["colorbar"] and settings["colormap"] is None:
+        raise click.UsageError("--colorbar shows the colour map: give --colormap (or --color-by) too")
     if opts["clim"] is not None and settings["colormap"] is None:
         raise click.UsageError("--clim sets the range of a colour map: give --colormap (or --color-by) too")
-    if settings["colormap"] is not None and (opts["color"] is not None or opts["back_color"] is not None):
+    if settings["colormap"] is not None and (opts["color"] or opts["back_color"] is not None):
         raise click.UsageError("--colormap colours the surface by value; it cannot be combined with --color or "
                                "--back-color")
     if opts["camera_in"]:
@@ -564,7 +654,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         raise click.UsageError(str(exc)) from None
     frame = make_frame(settings)
     writes = api.save(frame, image=paths.get("image"), depth=paths.get("depth"),
-                      mesh=paths.get("mesh"), camera=paths.get("camera"))
+                      mesh=paths.get("mesh"), camera=paths.get("camera"), axes=paths.get("axes"))
     if opts["timings"]:
         timings = {**frame.timings, **writes, "total": time.perf_counter() - t0}
         for name, seconds in timings.items():
@@ -692,24 +782,30 @@ PLOT_EPILOG += "\n".join(textwrap.wrap(" ".join(EXPRESSION_FUNCTIONS), 80)) + ".
 
 
 @cli.command(cls=ExprCommand, context_settings=CONTEXT, epilog=PLOT_EPILOG)
-@click.argument("expr", type=ExprType(("x", "y")))
+@click.argument("exprs", metavar="EXPR...", nargs=-1, required=True, type=ExprType(("x", "y")))
 @click.option("--x", "x_range", type=RangeType(), default="-5:5", show_default=True, help="x range.")
 @click.option("--y", "y_range", type=RangeType(), default="-5:5", show_default=True, help="y range.")
 @click.option("--grid", type=GridType(), default="150x150", show_default=True,
               help="Samples along x and y.")
 @render_options("plot", "plot.png")
 @click.pass_context
-def plot(ctx, expr, x_range, y_range, grid, **opts):
-    """Render the graph of z = EXPR(x, y)."""
+def plot(ctx, exprs, x_range, y_range, grid, **opts):
+    """Render the graph of z = EXPR(x, y), with axes; several EXPRs draw several surfaces in one plot
+    (as gnuplot's splot f, g), each in its own colour and named in a key."""
     from . import api
     _debug(ctx, opts)
+    colors = list(opts["color"])
+    opts["color"] = colors[0] if len(colors) == 1 else None
+    many = colors if len(colors) > 1 else None
 
     def check(settings):
         _check_axes(("--x", x_range, grid[0]), ("--y", y_range, grid[1]))
-        api.check_plot(expr, x_range, y_range, grid, settings)
+        for expr in exprs:
+            api.check_plot(expr, x_range, y_range, grid, settings)
 
-    _run(ctx, "plot", "plot.png", lambda s: api.plot(expr, x=x_range, y=y_range, grid=grid, color_by=opts["color_by"], **s), opts,
-         check=check)
+    _run(ctx, "plot", "plot.png",
+         lambda s: api.plot(list(exprs), x=x_range, y=y_range, grid=grid, color_by=opts["color_by"], colors=many,
+                            **s), opts, check=check)
 
 
 PARAM_EPILOG = """\b

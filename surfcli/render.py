@@ -98,6 +98,22 @@ class RenderSettings:
     shadow_softness: float = 0.0                      # degrees: the lights' angular radius (0: hard shadows)
     floor: bool = False                               # a ground plane under the object (surfcli.shadows)
     floor_color: tuple | None = None                  # None: surfcli.shadows.DEFAULT_FLOOR_COLOR
+    # the overlay (surfcli.overlay, surfcli.axes): axes, labels, colour bar, contour lines
+    axes: str = "none"                                # box | panes | none
+    aspect: object = "equal"                          # box | equal | (X, Y, Z) proportions: world = data x scale
+    xlabel: str = "x"
+    ylabel: str = "y"
+    zlabel: str = "z"
+    title: str | None = None
+    font_size: float | None = None                    # pixels; None: surfcli.axes.default_font_size
+    text_color: tuple | None = None                   # None: black
+    colorbar: bool | None = None                      # None: on with a colour map and axes
+    clabel: str | None = None                         # the colour bar's label
+    zrange: tuple | None = None                       # (lo, hi): the surface is cut at z = lo and z = hi
+    contours: object = None                           # a count of nice levels, or a tuple of levels
+    contour_base: bool = False                        # the contours also projected onto the box's floor
+    contour_color: tuple | None = None                # None: surfcli.overlay.DEFAULT_CONTOUR_COLOR
+    contour_labels: bool = False                      # each level's value written on its line
 
     def specular_ks(self) -> float:
         if self.shade == "none":
@@ -124,6 +140,7 @@ class Frame:
     stats: dict = field(default_factory=dict)
     _depth_ndc: object = None          # callable -> (H, W) float32 NDC depth at pixel centres
     _depth: np.ndarray | None = None
+    axes: dict | None = None           # what the overlay drew (surfcli.overlay: ticks, title, colorbar...)
 
     @property
     def depth(self) -> np.ndarray:
@@ -330,6 +347,46 @@ def validate_settings(settings: RenderSettings) -> None:
         lo, hi = (float(settings.clim[0]), float(settings.clim[1]))
         if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
             raise ValueError(f"clim must be two finite numbers lo <= hi, got {settings.clim!r}")
+    _validate_overlay(settings)
+
+
+MAX_FONT_SIZE = 500.0                 # pixels
+
+
+def _validate_overlay(settings: RenderSettings) -> None:
+    """The overlay's settings (axes, labels, colour bar, z range, contours)."""
+    from .axes import AXES_STYLES, parse_aspect
+    if settings.axes not in AXES_STYLES:
+        raise ValueError(f"axes must be one of {', '.join(AXES_STYLES)}, got {settings.axes!r}")
+    parse_aspect(settings.aspect)
+    fs = settings.font_size
+    if fs is not None and not (isinstance(fs, (int, float)) and math.isfinite(fs) and 1 <= fs <= MAX_FONT_SIZE):
+        raise ValueError(f"font size must be between 1 and {MAX_FONT_SIZE:g} pixels, got {fs!r}")
+    from .text import clean
+    for name in ("title", "xlabel", "ylabel", "zlabel", "clabel"):
+        value = getattr(settings, name)
+        if value is not None:
+            if not isinstance(value, str):
+                raise ValueError(f"{name} must be text, got {type(value).__name__}")
+            clean(value, f"the {name}")
+    if settings.zrange is not None:
+        lo, hi = (float(settings.zrange[0]), float(settings.zrange[1]))
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"zrange must be two finite numbers lo < hi, got {settings.zrange!r}")
+    if settings.contours is not None:
+        from .contours import MAX_CONTOURS
+        c = settings.contours
+        if isinstance(c, bool):
+            raise ValueError(f"contours must be a count or a list of levels, got {c!r}")
+        if isinstance(c, (int, np.integer)):
+            if not 1 <= c <= MAX_CONTOURS:
+                raise ValueError(f"contours: the count must be 1..{MAX_CONTOURS}, got {c}")
+        else:
+            levels = np.asarray(c, dtype=np.float64).ravel()
+            if len(levels) == 0 or len(levels) > MAX_CONTOURS or not np.isfinite(levels).all():
+                raise ValueError(f"contours must be 1..{MAX_CONTOURS} finite levels, got {c!r}")
+    if settings.colorbar and settings.colormap is None:
+        raise ValueError("a colour bar shows the colour map: give a colour map (colormap or color_by) too")
 
 
 def _valid_faces(mesh: Mesh) -> Mesh:
@@ -381,6 +438,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     mesh = _valid_faces(mesh)
     if mesh.n_faces == 0:
         raise MeshError("nothing to draw: no valid triangles")
+    mesh, scale, data_box = _world(mesh, settings)
     aa = int(settings.aa)
     width, height = settings.image_size()
     surface = settings.style.startswith("surface")
@@ -407,6 +465,14 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     used = used_mask(mesh)
     sphere = bounding_sphere(mesh.vertices, used)
     camera = settings.camera
+    overlay = None
+    from .overlay import wanted
+    if wanted(settings, mesh):
+        from .overlay import prepare
+        t = time.perf_counter()
+        overlay = prepare(mesh, settings, used, scale, data_box, width, height, sphere, rgb(settings.background))
+        camera = overlay.camera
+        timings["overlay"] = time.perf_counter() - t
     if camera is None:
         camera = frame(mesh.vertices, width, height, settings.azimuth, settings.elevation, settings.fov,
                        settings.ortho, settings.zoom, used=used)
@@ -460,16 +526,20 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             look.program.reorder_faces(order)
         mvp = camera.view_projection()
         blend = dict(n_opaque=n_opaque, alpha=alpha.background < 1.0, limit=limit) if alpha.blended else None
-        if lines:
+        over_lines = overlay is not None and overlay.has_lines
+        background = overlay.background if overlay is not None else None
+        if lines or (over_lines and blend is not None):
+            if not lines:                    # transparency under the overlay's lines: whole-frame buffers
+                points, segments = np.zeros((0, 3)), np.zeros((0, 2), dtype=np.int32)
             color, depth_ndc, rstats = _render_lines(
                 mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
-                points, segments, workers, blend)
+                points, segments, workers, blend, overlay)
         elif blend is not None:
             color, rstats = _blended(raster.rasterize_blended, settings, plan.threads, look, mesh.vertices, draw_faces,
                                      n_opaque, width, height, aa, mvp, look.program, look.var_f,
                                      None if look.var_b is look.var_f else look.var_b, cull=settings.cull,
                                      derivatives=look.derivatives, workers=workers, alpha=blend["alpha"],
-                                     limit=limit)
+                                     limit=limit, background=background)
 
             def depth_ndc():
                 one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
@@ -479,7 +549,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
             color, rstats = raster.rasterize_resolved(
                 mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
                 None if look.var_b is look.var_f else look.var_b, cull=settings.cull, op=op,
-                derivatives=look.derivatives, workers=workers)
+                derivatives=look.derivatives, workers=workers,
+                lines=_overlay_lines(overlay, camera, sphere) if over_lines else None, background=background)
 
             def depth_ndc():
                 one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
@@ -490,9 +561,64 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     stats = dict(rstats)
     stats["vertices"] = mesh.n_vertices
     _warn_if_empty(stats, settings)
-    return Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
-                 back_vertex_colors=look.back_vertex_colors, base=look.base, timings=timings, stats=stats,
-                 _depth_ndc=depth_ndc)
+    result = Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
+                   back_vertex_colors=look.back_vertex_colors, base=look.base, timings=timings, stats=stats,
+                   _depth_ndc=depth_ndc)
+    if overlay is not None:
+        t = time.perf_counter()
+        result.axes = overlay.finish(result.color, depth=lambda: result.depth)
+        timings["overlay"] = timings.get("overlay", 0.0) + time.perf_counter() - t
+    return result
+
+
+def _world(mesh: Mesh, settings: RenderSettings):
+    """(mesh in world space, scale (3,), data box (lo, hi)): the mesh cut at --zrange's planes, then
+    scaled per axis by --aspect (world = data x scale; see surfcli.axes).  The colour-by value stays
+    the data's (a scaled mesh keeps its data z as its colour values)."""
+    from .axes import data_scale, nonsingular_box, parse_aspect
+    from .camera import bounds
+    aspect = parse_aspect(settings.aspect)
+    if settings.zrange is None and aspect == "equal" and settings.axes == "none" and not settings.contour_base:
+        return mesh, np.ones(3), None
+    if settings.zrange is not None:
+        from .zclip import clip_z
+        lo_z, hi_z = (float(settings.zrange[0]), float(settings.zrange[1]))
+        mesh = clip_z(mesh, lo_z, hi_z)
+        if mesh.n_faces == 0:
+            raise MeshError(f"nothing to draw: no part of the surface lies inside the z range {lo_z:g}:{hi_z:g}")
+    lo, hi, _ = bounds(mesh.vertices, used_mask(mesh))
+    if settings.zrange is not None:
+        lo[2], hi[2] = (float(settings.zrange[0]), float(settings.zrange[1]))
+    lo, hi = nonsingular_box(lo, hi)
+    scale = data_scale(lo, hi, aspect)
+    if (scale == 1.0).all():
+        return mesh, scale, (lo, hi)
+    extras = dict(mesh.extras)
+    if extras.get("color_values") is None:
+        extras["color_values"] = mesh.vertices[:, 2].copy()
+    if extras.get("lines") is not None:
+        pts, segs = extras["lines"]
+        extras["lines"] = (np.asarray(pts, dtype=np.float64) * scale, segs)
+    changes = {"vertices": mesh.vertices * scale, "extras": extras}
+    if mesh.normals is not None:
+        # normals transform by the inverse transpose: n / scale, renormalised (exact for the
+        # area-weighted sums of cross products the sources make)
+        n = mesh.normals.astype(np.float64) / scale          # unit normals / scale: no overflow
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n /= np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
+        changes["normals"] = np.where(np.isfinite(n), n, 0.0).astype(np.float32)
+    return mesh.with_(**changes), scale, (lo, hi)
+
+
+def _overlay_lines(overlay, camera: Camera, sphere):
+    """The overlay's lines for the raster (surfcli.raster.LineSet), moved toward the eye as parameter
+    lines are (:func:`line_offsets`), so that the surface they lie on does not hide them."""
+    from .raster import LineSet
+    v = camera.view
+    eye_depth = -(overlay.points @ v[2, :3] + v[2, 3])
+    moved = _toward_eye(overlay.points, camera,
+                        line_offsets(eye_depth, camera, sphere[1], float(overlay.width.max())))
+    return LineSet(moved, overlay.segments, overlay.code, 0.5 * overlay.width, overlay.colors)
 
 
 def _opacity_program(mesh: Mesh, settings: RenderSettings, look: Look, surface: bool):
@@ -1127,7 +1253,7 @@ def line_offsets(eye_depth: np.ndarray, camera: Camera, radius: float, line_widt
 
 
 def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
-                  points, segments, workers, blend=None):
+                  points, segments, workers, blend=None, overlay=None):
     """The styles with lines: whole-frame sample buffers, the polygons' pass, then the lines' pass,
     then the shade stage with the lines on top.  With blend (n_opaque, alpha, limit: a blended
     render), only the opaque faces draw before the lines, and the transparent ones are then
@@ -1146,6 +1272,19 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
     else:
         cue = np.zeros(len(points))
     moved = _toward_eye(points, camera, line_offsets(eye_depth, camera, radius, settings.line_width))
+    # the parameter lines are colour 0, the overlay's lines (axes, contours) follow with their own colours
+    code = np.zeros(len(segments), dtype=np.int32)
+    half = np.full(len(segments), 0.5 * settings.line_width)
+    lcol = np.asarray(rgb(settings.line_color), dtype=np.float32).reshape(1, 3)
+    if overlay is not None and overlay.has_lines:
+        extra = _overlay_lines(overlay, camera, sphere)
+        segments = np.concatenate([segments, extra.segments + len(moved)]).astype(np.int32)
+        moved = np.concatenate([moved, extra.points])
+        cue = np.concatenate([cue, np.zeros(len(extra.points))])
+        code = np.concatenate([code, extra.code + 1]).astype(np.int32)
+        half = np.concatenate([half, extra.half_width])
+        lcol = np.concatenate([lcol, extra.colors]).astype(np.float32)
+    background = overlay.background if overlay is not None else None
 
     def draw(a, shaded, pool):
         Ws, Hs = width * a, height * a
@@ -1160,8 +1299,7 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
         else:
             target = raster.new_target(Ws, Hs, look.planes if shaded else 0)
         lbuf = np.full((Hs, Ws), -1.0, dtype=np.float32)
-        drawn = raster.rasterize_lines(moved, segments, target.depth, lbuf, mvp, 0.5 * settings.line_width * a,
-                                       cue=cue)
+        drawn = raster.rasterize_lines(moved, segments, target.depth, lbuf, mvp, half * a, cue=cue, code=code)
         return target, lbuf, drawn
 
     target, lbuf, drawn = draw(aa, True, workers)
@@ -1176,11 +1314,12 @@ def _render_lines(mesh, draw_faces, camera, settings, sphere, width, height, aa,
                                  blend["n_opaque"], width, height, aa, mvp, look.program, look.var_f,
                                  None if look.var_b is look.var_f else look.var_b, cull=settings.cull,
                                  derivatives=look.derivatives, workers=workers, frame=(target, lbuf),
-                                 alpha=blend["alpha"], limit=blend["limit"])
+                                 alpha=blend["alpha"], limit=blend["limit"], background=background,
+                                 line_colors=lcol)
     else:
         color = np.empty((height, width, 3), dtype=np.uint8)
-        registry.get()._shade_resolve(target.prim, target.planes, lbuf, raster.line_table(look.program),
-                                      *look.program.args(), raster.NO_BACKGROUND, True, int(aa), color,
+        registry.get()._shade_resolve(target.prim, target.planes, lbuf, lcol, *look.program.args(),
+                                      raster._background(background, width, height), True, int(aa), color,
                                       0, 0, height, width, 0, 0)
         centre_depth = target.depth[aa // 2::aa, aa // 2::aa].copy() if aa % 2 == 1 else None
 

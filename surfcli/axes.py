@@ -51,6 +51,7 @@ ASPECTS = ("box", "equal")
 TICK_PIXELS = 5.0                     # tick marks' length on screen
 PAD = 4.0                             # pixels between a tick mark and its label, and between labels
 MIN_FONT = 6                          # pixels: labels are shrunk to this before they are dropped
+MIN_BOX = 0.5                         # labels shrink until the box keeps this much of its size without them
 EDGE_COLOR = (0.2, 0.2, 0.2)
 GRID_COLOR = (0.8, 0.8, 0.8)
 PANE_COLOR = (0.95, 0.95, 0.95)
@@ -130,7 +131,7 @@ def _depth(view: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def far_faces(view: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(3,) bool: True where the far face of the axis' pair is its hi face (matplotlib's ``highs``)."""
-    centre = 0.5 * (lo + hi)
+    centre = 0.5 * lo + 0.5 * hi
     d = np.empty((3, 2))
     for i in range(3):
         for k, v in enumerate((lo[i], hi[i])):
@@ -378,7 +379,7 @@ class Placer:
         self.lo, self.hi, self.scale = lo, hi, scale
         self.names = labels
         self.font = font
-        self.centre_w = 0.5 * (lo + hi) * scale
+        self.centre_w = (0.5 * lo + 0.5 * hi) * scale
 
     def _pix(self, k: float, world: np.ndarray) -> np.ndarray:
         """Pixel offsets k * eye-plane point (y down), up to the window's translation."""
@@ -609,7 +610,8 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
 
     Without a camera, one is made (see the module docstring: orbit, then the fit of the box and its
     labels).  A given camera is kept, and the labels are placed for it.  The font shrinks, down to
-    MIN_FONT pixels, until the labels fit; if even that does not fit, the axes are drawn without labels.
+    MIN_FONT pixels, until the labels fit with the box at least MIN_BOX of the size it has without
+    them; if even that does not fit, the axes are drawn without labels.
     """
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
@@ -623,6 +625,7 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
     size = float(font)
     labels: list = []
     k = sx = sy = 0.0
+    k_box = fit_scale(*Placer(view, edges, lo, hi, scale, names, size).anchors([], 0.0), region)[0]
     while True:
         placer = Placer(view, edges, lo, hi, scale, names, size)
         if camera is not None:
@@ -630,7 +633,10 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
             labels = placer.place(k)
             break
         k, sx, sy, labels = fit_labels(placer, region)
-        if k > 0 or size <= MIN_FONT:
+        if k >= MIN_BOX * k_box:
+            break
+        k = 0.0                                       # the labels would squeeze the box: smaller ones
+        if size <= MIN_FONT:
             break
         size = max(MIN_FONT, math.floor(size * 0.8))
     if camera is None:

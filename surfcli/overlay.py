@@ -365,11 +365,17 @@ def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphe
         if entries:
             ov.legend = _plan_legend(entries, font, region, W, m)
             region[2] = ov.legend.box[0] - 2 * PAD
-    if region[2] - region[0] < 8 or region[3] - region[1] < 8:
-        from .notices import warn
-        warn(f"a {W}x{H} image has no room for the plot beside its title, colour bar or key: they are left out")
-        ov.title = ov.colorbar = ov.legend = None
-        m, region = _region(W, H)
+    # the plot keeps at least half the image each way: else the column or the title is left out
+    # (with a warning when it was asked for, not when it is a default)
+    if region[2] - region[0] < 0.5 * (W - 2 * m) and (ov.colorbar is not None or ov.legend is not None):
+        if settings.colorbar:
+            _warn_left_out(W, H, "colour bar")
+        ov.colorbar = ov.legend = None
+        region[2] = W - m
+    if region[3] - region[1] < 0.5 * (H - 2 * m) and ov.title is not None:
+        _warn_left_out(W, H, "title")
+        ov.title = None
+        region[1] = m
     lines = []                                    # (points, segments, code, width) in world space
     colors: list = []
     if settings.axes != "none":
@@ -417,6 +423,11 @@ def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphe
         ov.width = np.ascontiguousarray(np.concatenate(Wd), dtype=np.float64)
     ov.colors = np.asarray(colors, dtype=np.float32).reshape(-1, 3)
     return ov
+
+
+def _warn_left_out(W: int, H: int, what: str) -> None:
+    from .notices import warn
+    warn(f"a {W}x{H} image has no room for the {what} beside the plot: it is left out")
 
 
 def _value_range(mesh, settings, used) -> tuple[float, float]:

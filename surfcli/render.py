@@ -603,10 +603,16 @@ def _world(mesh: Mesh, settings: RenderSettings):
     if mesh.normals is not None:
         # normals transform by the inverse transpose: n / scale, renormalised (exact for the
         # area-weighted sums of cross products the sources make)
-        n = mesh.normals.astype(np.float64) / scale          # unit normals / scale: no overflow
+        n = mesh.normals.astype(np.float64) / (scale / scale.min())     # components <= 1: no overflow
         with np.errstate(invalid="ignore", divide="ignore"):
             n /= np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
-        changes["normals"] = np.where(np.isfinite(n), n, 0.0).astype(np.float32)
+        n = np.where(np.isfinite(n), n, 0.0)
+        bad = ~(np.abs(n).max(axis=1) > 0)
+        if bad.any():
+            # normals the data's scale could not hold (a plane at 1e308): from the scaled geometry
+            from .mesh import averaged_vertex_normals
+            n[bad] = averaged_vertex_normals(changes["vertices"], mesh.faces)[bad]
+        changes["normals"] = n.astype(np.float32)
     return mesh.with_(**changes), scale, (lo, hi)
 
 

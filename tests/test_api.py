@@ -13,7 +13,7 @@ import surfcli
 from surfcli.cli import cli
 from surfcli.notices import SurfcliWarning
 
-SMALL = dict(size=(40, 30), aa=1, grid=(12, 12))
+SMALL = dict(size=(40, 30), aa=1, grid=(12, 12), axes="none", aspect="equal")    # the bare surface
 
 
 def cli_run(*args):

@@ -18,7 +18,11 @@ import surfcli
 from surfcli.camera import Camera, look_at, orthographic
 from surfcli.cli import cli
 
-SMALL = ["--size", "40x30", "--aa", "1"]
+# the bare surface (no axes, the data's true proportions): these tests look at the surface itself
+# (tests/test_axes.py covers plot's default axes and box aspect)
+BARE = ["--axes", "none", "--aspect", "equal"]
+BARE_KW = dict(axes="none", aspect="equal")
+SMALL = ["--size", "40x30", "--aa", "1", *BARE]
 GRID = ["--grid", "16x16"]
 EXPR = "sin(x)*cos(y)"
 TORUS = ["(2+cos(v))*cos(u)", "(2+cos(v))*sin(u)", "sin(v)", "--u", "0:2*pi", "--v", "0:2*pi"]
@@ -74,7 +78,7 @@ def test_output_formats(runner, tmp_path, ext):
     run(runner, "plot", EXPR, *GRID, *SMALL, "-o", out)
     a = img(out)
     assert a.shape == (30, 40, 3) and a.dtype == np.uint8
-    expected = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1).color
+    expected = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1, **BARE_KW).color
     if ext == "jpg":
         assert np.abs(a.astype(int) - expected).mean() < 4
     else:
@@ -172,9 +176,9 @@ def test_view_options_change_the_picture(runner, tmp_path, option):
     # and they are the API's options
     kw = {"--azimuth": "azimuth", "--elevation": "elevation", "--fov": "fov", "--zoom": "zoom"}
     if option[0] in kw:
-        api = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1, **{kw[option[0]]: float(option[1])})
+        api = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1, **BARE_KW, **{kw[option[0]]: float(option[1])})
     else:
-        api = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1, ortho=True)
+        api = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1, ortho=True, **BARE_KW)
     np.testing.assert_array_equal(other, api.color)
 
 
@@ -206,7 +210,7 @@ def test_camera_out_format_and_round_trip(runner, tmp_path):
     el, az = math.radians(40), math.radians(25)
     assert d @ [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)] > 0.99
     # reading it back reproduces the picture and the depth, and sets the image size
-    run(runner, "plot", EXPR, *GRID, "--aa", "1", "--camera", cam,
+    run(runner, "plot", EXPR, *GRID, "--aa", "1", *BARE, "--camera", cam,
         "-o", tmp_path / "b.png", "--depth-out", tmp_path / "b.npy", "--camera-out", tmp_path / "cam2.json")
     np.testing.assert_array_equal(img(tmp_path / "a.png"), img(tmp_path / "b.png"))
     np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
@@ -215,7 +219,7 @@ def test_camera_out_format_and_round_trip(runner, tmp_path):
 
 def test_camera_file_is_used_exactly(runner, tmp_path):
     cam = top_camera_file(tmp_path, 40, 30)
-    run(runner, "plot", "0", "--x", "-0.5:0.5", "--y", "-0.4:0.4", "--grid", "3x3", "--aa", "1",
+    run(runner, "plot", "0", "--x", "-0.5:0.5", "--y", "-0.4:0.4", "--grid", "3x3", "--aa", "1", *BARE,
         "--camera", cam, "-o", tmp_path / "p.png", "--depth-out", tmp_path / "d.npy")
     d = np.load(tmp_path / "d.npy")
     assert d.shape == (30, 40)
@@ -254,13 +258,14 @@ def test_camera_with_size_draws_the_same_view_larger(runner, tmp_path):
     """Preview small, render the same view large: --size with --camera scales the image and keeps
     the view and projection; another aspect ratio is refused, saying why."""
     cam = tmp_path / "c.json"
-    run(runner, "plot", EXPR, *GRID, "--size", "40x30", "--aa", "1", "--azimuth", "30", "--camera-out", cam,
+    run(runner, "plot", EXPR, *GRID, *BARE, "--size", "40x30", "--aa", "1", "--azimuth", "30", "--camera-out", cam,
         "-o", tmp_path / "small.png")
-    run(runner, "plot", EXPR, *GRID, "--camera", cam, "--size", "160x120", "--aa", "1", "-o", tmp_path / "big.png",
+    run(runner, "plot", EXPR, *GRID, *BARE, "--camera", cam, "--size", "160x120", "--aa", "1", "-o",
+        tmp_path / "big.png",
         "--camera-out", tmp_path / "big.json")
     big = img(tmp_path / "big.png")
     assert big.shape == (120, 160, 3)
-    same = surfcli.plot(EXPR, grid=(16, 16), size=(160, 120), aa=1, azimuth=30)
+    same = surfcli.plot(EXPR, grid=(16, 16), size=(160, 120), aa=1, azimuth=30, **BARE_KW)
     np.testing.assert_array_equal(big, same.color)          # the framing did not change with the size
     written = json.loads((tmp_path / "big.json").read_text())
     original = json.loads(cam.read_text())
@@ -395,7 +400,7 @@ def test_depth_out(runner, tmp_path):
     assert bg.any() and (~bg).any()
     assert np.all(np.isposinf(d[bg]))
     assert np.all(np.isfinite(d[~bg])) and np.all(d[~bg] > 0)
-    api = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1)
+    api = surfcli.plot(EXPR, grid=(16, 16), size=(40, 30), aa=1, **BARE_KW)
     np.testing.assert_array_equal(d, api.depth)
     res = run(runner, "plot", EXPR, "--depth-out", tmp_path / "d.txt", ok=False)
     assert res.exit_code == 2
@@ -436,7 +441,7 @@ def test_mesh_out_ply_with_gouraud_colours(runner, tmp_path):
     assert len(m.vertices) == N_V and len(m.faces) == N_F
     same_point_set(m.vertices, graph_vertices())
     # the outer side's Gouraud colours, as the API computes them
-    frame = surfcli.plot(EXPR, grid=MESH_GRID, size=(40, 30), aa=1)
+    frame = surfcli.plot(EXPR, grid=MESH_GRID, size=(40, 30), aa=1, **BARE_KW)
     assert frame.mesh.n_vertices == N_V and frame.mesh.n_faces == N_F
     expected = np.rint(np.clip(frame.vertex_colors, 0, 1) * 255).astype(int)
     got = np.asarray(m.visual.vertex_colors)[:, :3].astype(int)
@@ -587,9 +592,10 @@ def test_mesh_out_is_before_culling(runner, tmp_path):
 
 
 def test_option_equals_forms(runner, tmp_path):
-    run(runner, "plot", "-x*y", "--x=-2:2", "--y=-1:1", "--grid=8x8", "--size=40x30", "--aa=1",
+    run(runner, "plot", "-x*y", "--x=-2:2", "--y=-1:1", "--grid=8x8", "--size=40x30", "--aa=1", "--axes=none",
+        "--aspect=equal",
         f"--output={tmp_path / 'eq.png'}")
-    api = surfcli.plot("-x*y", x=(-2, 2), y=(-1, 1), grid=(8, 8), size=(40, 30), aa=1)
+    api = surfcli.plot("-x*y", x=(-2, 2), y=(-1, 1), grid=(8, 8), size=(40, 30), aa=1, **BARE_KW)
     np.testing.assert_array_equal(img(tmp_path / "eq.png"), api.color)
 
 
@@ -605,7 +611,7 @@ TIMING_LINE = re.compile(r"^([A-Za-z][\w-]*): (\d+(\.\d+)?([eE][-+]?\d+)?)$")
 
 
 def test_timings(runner, tmp_path):
-    surfcli.plot("x", grid=(3, 3), size=(8, 6), aa=1)          # the kernels are loaded by now
+    surfcli.plot("x", grid=(3, 3), size=(8, 6), aa=1, **BARE_KW)          # the kernels are loaded by now
     res = run(runner, "plot", EXPR, *GRID, *SMALL, "-o", tmp_path / "t.png", "--timings")
     lines = res.stderr.strip().splitlines()
     names = []
@@ -671,7 +677,7 @@ def test_hidden_option(runner, tmp_path, cmd):
     args = ((EXPR,) if kind == "plot" else TORUS[:3])
     kw = dict(grid=(16, 16)) if kind == "plot" else dict(u=(0, 2 * math.pi), v=(0, 2 * math.pi), grid=(12, 8))
     for hidden, path in out.items():
-        frame = getattr(surfcli, kind)(*args, size=(40, 30), aa=1, shade="flat", hidden=hidden, **kw)
+        frame = getattr(surfcli, kind)(*args, size=(40, 30), aa=1, shade="flat", hidden=hidden, **BARE_KW, **kw)
         np.testing.assert_array_equal(img(path), frame.color)
     default = plot_png(runner, tmp_path, name="d.png") if kind == "plot" else None
     if default is not None:
@@ -703,7 +709,7 @@ def test_style_options(runner, tmp_path, style):
         out = tmp_path / f"{cmd[0]}.png"
         run(runner, *cmd, *SMALL, *line_opts, "-o", out)
         kind = cmd[0]
-        kw = dict(size=(40, 30), aa=1, style=style, lines=(4, 3), line_color="red", line_width=2.0,
+        kw = dict(size=(40, 30), aa=1, style=style, lines=(4, 3), line_color="red", line_width=2.0, **BARE_KW,
                   fill="yellow", depth_cue=0.3)
         if kind == "plot":
             frame = surfcli.plot(EXPR, grid=(16, 16), **kw)
@@ -795,7 +801,7 @@ def test_expression_starting_with_minus(runner, tmp_path, expr):
     # options before and after the expression
     run(runner, "plot", "--grid", "12x12", expr, *SMALL, "-o", out)
     py = expr.replace("^", "**")
-    api = surfcli.plot(py, grid=(12, 12), size=(40, 30), aa=1)
+    api = surfcli.plot(py, grid=(12, 12), size=(40, 30), aa=1, **BARE_KW)
     np.testing.assert_array_equal(img(out), api.color)
     run(runner, "plot", "--grid", "12x12", *SMALL, "-o", tmp_path / "dd.png", "--", expr)
     np.testing.assert_array_equal(img(tmp_path / "dd.png"), api.color)

@@ -328,9 +328,25 @@ def test_bad_option_is_a_usage_error(runner, outs, args, words):
     (["x*y + 1e20"], ["cannot frame", "double precision"]),
 ])
 def test_unrenderable_grid_is_a_clean_error(runner, outs, args, words):
-    res = invoke(runner, "plot", *args, *GRID, *SMALL, *outs.args)
+    # in the data's true proportions (--aspect equal), a plane at 1e308 or a 10-unit bump at 1e20 cannot be framed
+    res = invoke(runner, "plot", *args, *GRID, *SMALL, "--aspect", "equal", "--axes", "none", *outs.args)
     clean_error(res, 1, *words)
     outs.check()
+
+
+@pytest.mark.parametrize("expr", ["1e308", "x*y + 1e20", "-1e308"])
+def test_far_offset_graphs_draw_in_a_box(runner, tmp_path, expr):
+    """--aspect box (plot's default) scales the data into a box of ordinary size: a plane at 1e308 or a
+    bump at 1e20 draws, lit (normals survive the scaling), with its axis labels in the data's values."""
+    out, axes = tmp_path / "far.png", tmp_path / "a.json"
+    ok(invoke(runner, "plot", expr, *GRID, "--size", "200x150", "--aa", "1", "-o", out, "--axes-out", axes))
+    img = png(out).astype(int)
+    surface = img[..., 2] > img[..., 0] + 40              # the default colour, #5c9cd6, lit
+    assert surface.mean() > 0.1
+    assert np.median(img[surface].sum(axis=-1)) > 300     # lit, not black
+    import json
+    zs = [t["value"] for t in json.loads(axes.read_text())["ticks"] if t["axis"] == "z"]
+    assert zs and all(abs(v) > 1e19 for v in zs)
 
 
 @pytest.mark.parametrize("args", [["1e-300*x*y"], ["x*y + 1e12"], ["x", "--x", "-1e150:1e150", "--y", "-1e150:1e150"],

@@ -17,6 +17,9 @@ from surfcli import raster
 from surfcli.camera import Camera, look_at, orthographic, perspective
 from surfcli.mesh import Mesh
 
+# the bare surface (no axes, the data's true proportions): these tests look at the surface itself
+BARE = dict(axes="none", aspect="equal")
+
 W, H = 64, 48
 HW, HH = 1.0, 0.75
 SPHERE = ("cos(u)*cos(v)", "sin(u)*cos(v)", "sin(v)")
@@ -65,7 +68,7 @@ def col_of(x):
 def test_line_count_follows_lines_not_grid(kind, grid, lines):
     opts = dict(grid=grid, camera=top_camera(), aa=1, style="lines", lines=lines, shade="none")
     if kind == "plot":
-        f = surfcli.plot("0*x", x=(-0.8, 0.8), y=(-0.6, 0.6), **opts)
+        f = surfcli.plot("0*x", **BARE, x=(-0.8, 0.8), y=(-0.6, 0.6), **opts)
     else:
         f = surfcli.param("u", "v", "0", u=(-0.8, 0.8), v=(-0.6, 0.6), **opts)
     m, n = lines
@@ -168,8 +171,8 @@ def test_surface_lines_are_the_visible_lines():
 def test_lines_on_the_surface_are_not_lost_to_z_fighting():
     # a gently curved graph seen from above hides nothing of itself: every line is seen
     opts = dict(grid=(25, 25), size=(160, 120), aa=1, elevation=45, lines=(9, 9))
-    on = surfcli.plot("0.5*sin(x)*cos(y)", style="surface+lines", line_color="red", **opts)
-    bare = surfcli.plot("0.5*sin(x)*cos(y)", style="lines", hide_lines=False, **opts)
+    on = surfcli.plot("0.5*sin(x)*cos(y)", **BARE, style="surface+lines", line_color="red", **opts)
+    bare = surfcli.plot("0.5*sin(x)*cos(y)", **BARE, style="lines", hide_lines=False, **opts)
     red = (on.color[..., 0] == 255) & (on.color[..., 1] == 0)
     assert red.sum() >= 0.99 * dark(bare).sum()
 

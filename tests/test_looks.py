@@ -15,6 +15,9 @@ from surfcli import colormaps
 from surfcli.mesh import Mesh
 from surfcli.shading import Light
 
+# the bare surface (no axes, the data's true proportions): these tests look at the surface itself
+BARE = dict(axes="none", aspect="equal")
+
 
 def pixel_of(camera, point) -> tuple[float, float]:
     """(column, row) of a world point's projection, in pixel units (pixel centres at k + 0.5)."""
@@ -68,11 +71,11 @@ def test_gouraud_flat_and_phong_agree_on_a_plane(ks):
 
 def test_specular_only_adds_light_and_is_ignored_unlit():
     kw = dict(grid=(30, 30), size=(90, 60))
-    a = surfcli.plot("sin(x)*cos(y)", **kw).color
-    c = surfcli.plot("sin(x)*cos(y)", specular=0.5, **kw).color
+    a = surfcli.plot("sin(x)*cos(y)", **BARE, **kw).color
+    c = surfcli.plot("sin(x)*cos(y)", **BARE, specular=0.5, **kw).color
     assert (c.astype(int) >= a.astype(int)).all() and (c != a).any()     # highlights only add light
-    unlit = surfcli.plot("sin(x)*cos(y)", shade="none", **kw).color
-    np.testing.assert_array_equal(surfcli.plot("sin(x)*cos(y)", shade="none", specular=0.9, **kw).color, unlit)
+    unlit = surfcli.plot("sin(x)*cos(y)", **BARE, shade="none", **kw).color
+    np.testing.assert_array_equal(surfcli.plot("sin(x)*cos(y)", **BARE, shade="none", specular=0.9, **kw).color, unlit)
 
 
 # ------------------------------------------------------------------ the highlight's peak
@@ -158,7 +161,7 @@ def value_at(camera, col, row):
 
 @pytest.mark.parametrize("name", ["viridis", "gnuplot", "coolwarm", "turbo"])
 def test_colormap_plot_reproduces_the_map_entries(name):
-    f = surfcli.plot("0*x", x=(0, 1), y=(0, 0.1), grid=(9, 3), colormap=name, color_by="x", clim=(0, 1),
+    f = surfcli.plot("0*x", **BARE, x=(0, 1), y=(0, 0.1), grid=(9, 3), colormap=name, color_by="x", clim=(0, 1),
                      shade="none", ortho=True, azimuth=-90, elevation=90, aa=1, size=(512, 64))
     table = colormaps.table(name)
     entries = np.clip(np.floor(table.astype(np.float64) * 255 + 0.5), 0, 255).astype(np.uint8)
@@ -175,7 +178,7 @@ def test_colormap_plot_reproduces_the_map_entries(name):
 
 def test_colormap_bands_are_sharp_under_gouraud():
     """The value is looked up per sample: with aa 1 and no light, every pixel is a map entry."""
-    f = surfcli.plot("sin(x)*cos(y)", grid=(20, 20), colormap="jet", shade="none", aa=1, size=(120, 90))
+    f = surfcli.plot("sin(x)*cos(y)", **BARE, grid=(20, 20), colormap="jet", shade="none", aa=1, size=(120, 90))
     entries = {tuple(c) for c in np.clip(np.floor(colormaps.table("jet").astype(np.float64) * 255 + 0.5),
                                          0, 255).astype(int)}
     drawn = f.color[np.isfinite(f.depth)]
@@ -183,7 +186,7 @@ def test_colormap_bands_are_sharp_under_gouraud():
 
 
 def test_clim_clamps_to_the_end_colours():
-    f = surfcli.plot("0*x", x=(0, 1), y=(0, 0.2), grid=(5, 5), colormap="viridis", color_by="x", clim=(0.4, 0.6),
+    f = surfcli.plot("0*x", **BARE, x=(0, 1), y=(0, 0.2), grid=(5, 5), colormap="viridis", color_by="x", clim=(0.4, 0.6),
                      shade="none", ortho=True, azimuth=-90, elevation=90, aa=1, size=(200, 40))
     ends = np.clip(np.floor(colormaps.table("viridis")[[0, -1]].astype(np.float64) * 255 + 0.5), 0, 255)
     row = f.color[20]
@@ -194,7 +197,7 @@ def test_clim_clamps_to_the_end_colours():
 
 
 def test_undefined_values_draw_the_nan_colour():
-    f = surfcli.plot("0*x", x=(-1, 1), y=(0, 0.2), grid=(21, 5), colormap="viridis", color_by="x < 0 ? 1/0 : x",
+    f = surfcli.plot("0*x", **BARE, x=(-1, 1), y=(0, 0.2), grid=(21, 5), colormap="viridis", color_by="x < 0 ? 1/0 : x",
                      shade="none", ortho=True, azimuth=-90, elevation=90, aa=1, size=(200, 40),
                      nan_color="magenta")
     left = pixel_of(f.camera, [-0.5, 0.1, 0])
@@ -205,7 +208,7 @@ def test_undefined_values_draw_the_nan_colour():
 
 
 def test_lit_colormap_is_the_map_colour_times_the_light():
-    f = surfcli.plot("0*x", x=(0, 1), y=(0, 0.125), grid=(5, 5), colormap="viridis", color_by="x", clim=(0, 1),
+    f = surfcli.plot("0*x", **BARE, x=(0, 1), y=(0, 0.125), grid=(5, 5), colormap="viridis", color_by="x", clim=(0, 1),
                      shade="gouraud", lights=[SUN], ambient=0, ortho=True, azimuth=-90, elevation=90, aa=1,
                      size=(256, 32))
     e = np.array(SUN.direction) / np.linalg.norm(SUN.direction)
@@ -328,6 +331,6 @@ def test_phong_vertex_colours_and_a_back_colour():
 def test_a_value_undefined_everywhere_warns():
     from surfcli.notices import SurfcliWarning
     with pytest.warns(SurfcliWarning, match="undefined"):
-        f = surfcli.plot("x*y", grid=(5, 5), size=(32, 24), aa=1, shade="none", color_by="1/0", nan_color="red")
+        f = surfcli.plot("x*y", **BARE, grid=(5, 5), size=(32, 24), aa=1, shade="none", color_by="1/0", nan_color="red")
     drawn = f.color[np.isfinite(f.depth)]
     assert len(drawn) and (drawn == [255, 0, 0]).all()

@@ -16,6 +16,9 @@ import surfcli
 from surfcli.camera import Camera, look_at, orthographic, perspective
 from surfcli.mesh import Mesh, MeshError
 
+# the bare surface (no axes, the data's true proportions): these tests look at the surface itself
+BARE = dict(axes="none", aspect="equal")
+
 W, H = 64, 48
 HW, HH = 1.0, 0.75              # orthographic half window: square pixels of 1/32
 
@@ -74,7 +77,7 @@ def only_these_lights(options: dict) -> dict:
 
 def vertex_plane(**options):
     only_these_lights(options)
-    return surfcli.plot("0", x=(float(px_x(I0_)), float(px_x(I1_))),
+    return surfcli.plot("0", **BARE, x=(float(px_x(I0_)), float(px_x(I1_))),
                         y=(float(px_y(J1_)), float(px_y(J0_))),
                         grid=(I1_ - I0_ + 1, J1_ - J0_ + 1), camera=top_camera(), aa=1, **options)
 
@@ -98,7 +101,7 @@ def plane(x=(-0.9, 0.9), y=(-0.6, 0.6), grid=(4, 4), expr="0", **options):
     only_these_lights(options)
     options.setdefault("camera", top_camera())
     options.setdefault("aa", 1)
-    return surfcli.plot(expr, x=x, y=y, grid=grid, **options)
+    return surfcli.plot(expr, **BARE, x=x, y=y, grid=grid, **options)
 
 
 CENTER = (slice(8, 40), slice(10, 54))        # well inside plane() with the top camera
@@ -567,7 +570,7 @@ def test_depth_perspective_tilted_plane(aa):
     dist, fov = 4.0, 50.0
     cam = Camera(W, H, look_at((0.0, 0.0, dist), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
                  perspective(fov, W / H, 0.5, 20.0))
-    f = surfcli.plot("0.2*x + 0.1*y", x=(-1.5, 1.5), y=(-1.2, 1.2), grid=(7, 7), camera=cam, aa=aa)
+    f = surfcli.plot("0.2*x + 0.1*y", **BARE, x=(-1.5, 1.5), y=(-1.2, 1.2), grid=(7, 7), camera=cam, aa=aa)
     t = math.tan(math.radians(fov) / 2)
     jj, ii = np.mgrid[0:H, 0:W]
     a = (2 * (ii + 0.5) / W - 1) * t * W / H
@@ -653,7 +656,7 @@ def test_default_aa_is_antialiased():
 
 def test_log_leaves_a_hole():
     # x = -1 + 2k/19: x < 0 for k <= 9 (log undefined); 10 positive columns remain
-    f = surfcli.plot("log(x)", x=(-1.0, 1.0), y=(-0.6, 0.6), grid=(20, 5), camera=top_camera(), aa=1)
+    f = surfcli.plot("log(x)", **BARE, x=(-1.0, 1.0), y=(-0.6, 0.6), grid=(20, 5), camera=top_camera(), aa=1)
     assert f.mesh.n_faces == 9 * 2 * 4
     used = f.mesh.vertices[np.unique(f.mesh.faces)]
     assert np.all(np.isfinite(used))
@@ -668,7 +671,7 @@ def test_log_leaves_a_hole():
 
 def test_nothing_to_draw():
     with pytest.raises(MeshError, match="nothing to draw"):
-        surfcli.plot("sqrt(-1 - x^2 - y^2)", grid=(5, 5), size=(32, 24), aa=1)
+        surfcli.plot("sqrt(-1 - x^2 - y^2)", **BARE, grid=(5, 5), size=(32, 24), aa=1)
     with pytest.raises(MeshError, match="nothing to draw"):
         surfcli.render_mesh(Mesh(np.full((3, 3), np.nan), [(0, 1, 2)]), size=(32, 24), aa=1)
     with pytest.raises(MeshError, match="nothing to draw"):
@@ -680,12 +683,12 @@ def test_nothing_to_draw():
 
 def test_threads_identical_plot():
     kw = dict(grid=(40, 40), size=(W, H), aa=3)
-    a = surfcli.plot("sin(x)*cos(y)", threads=1, **kw)
-    b = surfcli.plot("sin(x)*cos(y)", threads=2, **kw)
+    a = surfcli.plot("sin(x)*cos(y)", **BARE, threads=1, **kw)
+    b = surfcli.plot("sin(x)*cos(y)", **BARE, threads=2, **kw)
     np.testing.assert_array_equal(a.color, b.color)
     np.testing.assert_array_equal(a.depth, b.depth)
-    c = surfcli.plot("sin(x)*cos(y)", threads=2, shade="flat", **kw)
-    d = surfcli.plot("sin(x)*cos(y)", threads=1, shade="flat", **kw)
+    c = surfcli.plot("sin(x)*cos(y)", **BARE, threads=2, shade="flat", **kw)
+    d = surfcli.plot("sin(x)*cos(y)", **BARE, threads=1, shade="flat", **kw)
     np.testing.assert_array_equal(c.color, d.color)
 
 
@@ -817,7 +820,7 @@ GRAPH_EXPR = "exp(-(x^2+y^2)/8)*cos(x)*sin(y)*3"
 
 
 def graph_frame(**options):
-    return surfcli.plot(GRAPH_EXPR, x=(-6, 6), y=(-6, 6), grid=(30, 24), size=(W, H),
+    return surfcli.plot(GRAPH_EXPR, **BARE, x=(-6, 6), y=(-6, 6), grid=(30, 24), size=(W, H),
                         back_color="orange", **options)
 
 
@@ -858,8 +861,8 @@ def test_graph_loop_order_is_exact_at_every_sample(azimuth):
 def test_painter_graph_with_holes():
     # log leaves a hole: the loop order skips the missing cells
     opts = dict(x=(-3, 3), y=(-3, 3), grid=(25, 25), size=(W, H), aa=3, back_color="orange")
-    z = surfcli.plot("log(x^2+y^2)", **opts)
-    p = surfcli.plot("log(x^2+y^2)", hidden="painter", **opts)
+    z = surfcli.plot("log(x^2+y^2)", **BARE, **opts)
+    p = surfcli.plot("log(x^2+y^2)", **BARE, hidden="painter", **opts)
     assert not differing(z, p).any()
 
 
@@ -911,7 +914,7 @@ def framing_objects():
     import trimesh
     box = trimesh.creation.box(extents=(3.0, 1.0, 0.5))
     return {
-        "plot": lambda **kw: surfcli.plot("sin(x)*cos(y)", grid=(30, 30), **kw),
+        "plot": lambda **kw: surfcli.plot("sin(x)*cos(y)", **BARE, grid=(30, 30), **kw),
         "torus": lambda **kw: surfcli.param("(2+cos(v))*cos(u)", "(2+cos(v))*sin(u)", "sin(v)",
                                             u=(0, 2 * math.pi), v=(0, 2 * math.pi), grid=(32, 16), **kw),
         "box": lambda **kw: surfcli.render_mesh(Mesh(box.vertices + [5.0, -2.0, 1.0], box.faces), **kw),
@@ -946,7 +949,7 @@ def test_default_camera_frames_the_object(name, ortho):
 
 def test_default_view_matches_spec_angles():
     # azimuth/elevation: the eye sits in direction (cos el cos az, cos el sin az, sin el) from the centre
-    f = surfcli.plot("0", x=(-1, 1), y=(-1, 1), grid=(3, 3), size=(W, H), aa=1, azimuth=30, elevation=40)
+    f = surfcli.plot("0", **BARE, x=(-1, 1), y=(-1, 1), grid=(3, 3), size=(W, H), aa=1, azimuth=30, elevation=40)
     eye = f.camera.eye_position()
     d = unit(eye)
     el, az = math.radians(40), math.radians(30)
@@ -958,9 +961,9 @@ def test_default_view_matches_spec_angles():
 
 def test_zoom_enlarges():
     kw = dict(grid=(30, 30), size=(W, H), aa=1)
-    a = surfcli.plot("sin(x)*cos(y)", **kw)
-    b = surfcli.plot("sin(x)*cos(y)", zoom=2.0, **kw)
-    c = surfcli.plot("sin(x)*cos(y)", zoom=0.5, **kw)
+    a = surfcli.plot("sin(x)*cos(y)", **BARE, **kw)
+    b = surfcli.plot("sin(x)*cos(y)", **BARE, zoom=2.0, **kw)
+    c = surfcli.plot("sin(x)*cos(y)", **BARE, zoom=0.5, **kw)
     na, nb, nc = (np.isfinite(f.depth).sum() for f in (a, b, c))
     assert nb > 1.3 * na and nc < 0.4 * na
     np.testing.assert_array_equal(a.camera.view, b.camera.view)
@@ -972,10 +975,10 @@ def test_zoom_enlarges():
 
 
 def test_ortho_projection_is_affine():
-    f = surfcli.plot("sin(x)*cos(y)", grid=(20, 20), size=(W, H), aa=1, ortho=True)
+    f = surfcli.plot("sin(x)*cos(y)", **BARE, grid=(20, 20), size=(W, H), aa=1, ortho=True)
     p = f.camera.projection
     np.testing.assert_allclose(p[3], [0, 0, 0, 1])
-    g = surfcli.plot("sin(x)*cos(y)", grid=(20, 20), size=(W, H), aa=1)
+    g = surfcli.plot("sin(x)*cos(y)", **BARE, grid=(20, 20), size=(W, H), aa=1)
     np.testing.assert_allclose(g.camera.projection[3], [0, 0, -1, 0])
     assert not np.array_equal(f.color, g.color)
 
@@ -985,19 +988,19 @@ def test_camera_with_size_follows_the_cli_rules():
     ratio, or a view option beside a camera, is a ValueError naming it (it was silently ignored)."""
     cam = Camera(40, 30, top_camera().view, orthographic(1.0, 0.75, 0.1, 100.0))
     kw = dict(x=(-0.5, 0.5), y=(-0.5, 0.5), grid=(3, 3), aa=1)
-    small = surfcli.plot("0", camera=cam, **kw)
-    f = surfcli.plot("0", camera=cam, size=(W, H), **kw)
+    small = surfcli.plot("0", **BARE, camera=cam, **kw)
+    f = surfcli.plot("0", **BARE, camera=cam, size=(W, H), **kw)
     assert small.color.shape == (30, 40, 3) and f.color.shape == (H, W, 3) and f.depth.shape == (H, W)
     assert (f.camera.width, f.camera.height) == (W, H)
     np.testing.assert_array_equal(f.camera.projection, cam.projection)
     np.testing.assert_array_equal(f.camera.view, cam.view)
-    same = surfcli.plot("0", camera=Camera(W, H, cam.view, cam.projection), **kw)
+    same = surfcli.plot("0", **BARE, camera=Camera(W, H, cam.view, cam.projection), **kw)
     np.testing.assert_array_equal(f.color, same.color)
     with pytest.raises(ValueError, match="aspect ratio"):
-        surfcli.plot("0", camera=cam, size=(W, W), **kw)
+        surfcli.plot("0", **BARE, camera=cam, size=(W, W), **kw)
     for option in ("azimuth", "elevation", "fov", "zoom"):
         with pytest.raises(ValueError, match=option):
-            surfcli.plot("0", camera=cam, **{option: 30}, **kw)
+            surfcli.plot("0", **BARE, camera=cam, **{option: 30}, **kw)
     with pytest.raises(ValueError, match="ortho"):
         surfcli.render_mesh(small.mesh, camera=cam, ortho=True)
 

@@ -14,6 +14,9 @@ from surfcli.kernels.program import FILTERS, WRAPS
 from surfcli.mesh import Mesh
 from surfcli.texture import Texture, pyramid, sample_reference
 
+# the bare surface (no axes, the data's true proportions): these tests look at the surface itself
+BARE = dict(axes="none", aspect="equal")
+
 
 def square(w: float, h: float) -> Mesh:
     """The rectangle [0, w] x [0, h] at z = 0 with s = x / w, t = y / h."""
@@ -283,7 +286,7 @@ def test_plot_texture_lies_over_the_ranges(tmp_path):
     img[..., 3] = 255
     img[1, 0, :3] = (255, 0, 0)             # bottom-left texel red
     img[0, 1, :3] = (0, 0, 255)             # top-right texel blue
-    f = surfcli.plot("0*x", x=(2, 4), y=(10, 11), grid=(5, 5), texture=Texture(img), texture_filter="nearest",
+    f = surfcli.plot("0*x", **BARE, x=(2, 4), y=(10, 11), grid=(5, 5), texture=Texture(img), texture_filter="nearest",
                      shade="none", aa=1, size=(200, 100), azimuth=-90, elevation=90, ortho=True)
     cam = f.camera
 

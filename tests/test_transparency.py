@@ -19,7 +19,7 @@ from surfcli.pipeline import Program
 from surfcli.render import BudgetError
 from surfcli.texture import Material, Texture
 
-SMALL = dict(size=(48, 36), aa=1)
+SMALL = dict(size=(48, 36), aa=1, axes="none", aspect="equal")     # the bare surface
 
 
 def cli_run(*args):

@@ -50,6 +50,7 @@ def main(argv=None) -> dict:
     if prefix is None:
         common.skip_ours(desc)
         res["ours_skipped"] = desc
+        common.write_json(args.json, res)
         return res
     print(f"surfcli: {desc}")
     with tempfile.TemporaryDirectory(prefix="surfcli-bench-axes-") as tmp:
@@ -75,6 +76,7 @@ def main(argv=None) -> dict:
 
     mod, _ = common.import_ours()
     if mod is None:
+        common.write_json(args.json, res)
         return res
     kw = dict(grid=(args.grid, args.grid), size=(800, 600), colormap="viridis")
     sides = {"with": dict(kw, title="sin(x) cos(y)"), "without": dict(kw, axes="none", colorbar=False)}

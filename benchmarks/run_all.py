@@ -4,7 +4,7 @@
                                  [--no-matplotlib-1000] [--peer-only] [--full]
 
 The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill,
-bench_blend, bench_shadows and bench_process.
+bench_blend, bench_shadows, bench_axes and bench_process.
 
 Each benchmark runs in its own process (so one's memory or JIT state does not
 affect the next) with modest repeats (``--full``: the scripts' defaults), and
@@ -120,8 +120,23 @@ def shadow_rows(shadows: dict) -> list[str]:
             f"| {fmt(shadows['none_s'] * 1e3, '.0f', ' ms')} | {ratio(shadows['none_s'] / shadows['shadows_s'])} | |"]
 
 
+def axes_rows(axes: dict) -> list[str]:
+    """The table rows of bench_axes: a plot with axes, colour bar and title against --axes none."""
+    rows = []
+    for key, what in (("process", "whole process"), ("call", "`surfcli.plot` call in one process")):
+        r = (axes or {}).get(key)
+        if not r:
+            continue
+        rows.append(f"| Axes: `surfcli plot \"sin(x)*cos(y)\" --colormap viridis --title …`, 800×600, axes + colour bar "
+                    f"+ title — {what} (added: {r['added_ms']:+.1f} ms) | {fmt(r['with_s'] * 1e3, '.0f', ' ms')} "
+                    f"| surfcli `--axes none --no-colorbar` | {fmt(r['without_s'] * 1e3, '.0f', ' ms')} "
+                    f"| {ratio(r['ratio'])} | |")
+    return rows
+
+
 def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: dict | None = None,
-            texture: dict | None = None, blend: dict | None = None, shadows: dict | None = None) -> str:
+            texture: dict | None = None, blend: dict | None = None, shadows: dict | None = None,
+            axes: dict | None = None) -> str:
     lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
              "|---|---|---|---|---|---|"]
     ntri = raster.get("triangles")
@@ -141,6 +156,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
     lines += phong_rows(phong or {})
     lines += texture_rows(texture or {})
     lines += shadow_rows(shadows or {})
+    lines += axes_rows(axes or {})
     if fill:
         fsize = fill.get("size", "1920x1080").replace("x", "×")
         case = "back to front, every layer passes (worst case)" if fill.get("order") == "back_to_front" \
@@ -184,7 +200,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
         f"surfcli {info.get('surfcli', 'n/a')}, commit {info.get('commit', 'n/a')}, run {info['date']}.",
     ]
     skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
-               for d in (raster, phong or {}, texture or {}, shadows or {}, fill, blend or {}, proc)
+               for d in (raster, phong or {}, texture or {}, shadows or {}, axes or {}, fill, blend or {}, proc)
                for k, v in d.items() if k.endswith("_skipped")]
     if skipped:
         notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
@@ -208,6 +224,7 @@ def main(argv=None) -> int:
         fill = run_bench("bench_fill.py", modest + common_opts, tmp)
         blend = run_bench("bench_blend.py", modest + common_opts, tmp)
         shadows = run_bench("bench_shadows.py", modest + common_opts + ["--mesh", str(args.mesh)], tmp)
+        axes = run_bench("bench_axes.py", [] if args.full else ["--repeats", "7"], tmp)
         pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
         popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
             (["--peer-only"] if args.peer_only else [])
@@ -225,7 +242,7 @@ def main(argv=None) -> int:
         info["surfcli"] = getattr(mod, "__version__", "?")
     print("\n\n## Summary (Markdown)\n")
     print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture, blend=blend,
-                  shadows=shadows))
+                  shadows=shadows, axes=axes))
     return 0
 
 

@@ -46,3 +46,9 @@ surfcli render meshes/bunny.ply --floor --shadows --light "$L" $S -o shadows-bun
 surfcli render meshes/bunny.ply --floor --shadows --light "$L" --shadow-softness 4 $S -o shadows-bunny-soft.png
 surfcli param "$T" "$T2" "$T3" $TR --floor --shadows --shade phong --light "point pos=1,-1.5,4.5 space=world" --zoom 0.7 $S -o shadows-torus-point.png
 surfcli param "$T" "$T2" "$T3" $TR --floor --shadows --opacity 0.4 --shade phong --specular 0.8 --shininess 60 --color "#8cc8e6" --light "directional dir=0.5,-0.6,1.2 space=world" --light "directional dir=-1,0.3,0.6 intensity=0.3" --elevation 35 --zoom 0.8 $S -o shadows-torus-glass.png
+# axes, labels, colour bar, contours, several surfaces, poles (issue 11)
+surfcli plot "x*exp(-x^2-y^2)" --x -2:2 --y -2:2 --colormap viridis --contours 10 --contour-labels --contour-base --title "x·exp(−x²−y²)" --clabel "z" $S -o plot-colorbar-contours.png
+surfcli plot "sin(x)*cos(y)" --axes panes --colormap coolwarm --zlabel "height" --title "sin(x) cos(y)" $S -o plot-panes.png
+surfcli plot "x^2-y^2" "2*x*y" --x -2:2 --y -2:2 --azimuth -50 $S -o plot-two-surfaces.png
+surfcli plot "1/(x^2+y^2)" --x -2:2 --y -2:2 $S -o plot-pole.png
+surfcli plot "sin(x/100)*cos(y/100)" --x 0:1000 --y 0:1000 --xlabel "x (m)" --ylabel "y (m)" $S -o plot-aspect-box.png

@@ -51,6 +51,7 @@ ASPECTS = ("box", "equal")
 TICK_PIXELS = 5.0                     # tick marks' length on screen
 PAD = 4.0                             # pixels between a tick mark and its label, and between labels
 MIN_FONT = 6                          # pixels: labels are shrunk to this before they are dropped
+MIN_AXIS = 4.0                        # font sizes: an axis shorter than this on screen gets no ticks
 MIN_BOX = 0.5                         # labels shrink until the box keeps this much of its size without them
 EDGE_COLOR = (0.2, 0.2, 0.2)
 GRID_COLOR = (0.8, 0.8, 0.8)
@@ -408,7 +409,7 @@ class Placer:
         from .ticks import format_ticks, locate
         edge = self.edges[axis]
         length = float(np.linalg.norm(self._pix(k, edge.end[None])[0] - self._pix(k, edge.start[None])[0]))
-        if length < 2.0 * self.font:
+        if length < MIN_AXIS * self.font:              # seen (nearly) end-on: no ticks
             return []
         size = self.font
         nmax = int(np.clip(length // (3.0 * size), 1, 9))
@@ -461,7 +462,7 @@ class Placer:
         if not text:
             return None
         edge = self.edges[axis]
-        if float(np.linalg.norm(self._pix(k, edge.end[None])[0] - self._pix(k, edge.start[None])[0])) < 2.0 * self.font:
+        if float(np.linalg.norm(self._pix(k, edge.end[None])[0] - self._pix(k, edge.start[None])[0])) < MIN_AXIS * self.font:
             return None
         world = edge.start + at * (edge.end - edge.start)
         u = self._outward(edge, world[None])[0]

@@ -288,3 +288,95 @@ def test_small_and_odd_sizes_keep_everything_inside(size):
     w, h = size
     for b in _boxes(frame.axes):
         assert 0 <= b[0] <= b[2] <= w and 0 <= b[1] <= b[3] <= h
+
+
+def test_repeated_color_colours_the_surfaces_in_order(tmp_path):
+    axes = tmp_path / "a.json"
+    r = CliRunner().invoke(cli, ["plot", "x", "-x", "0.5", "--color", "red", "--color", "#00ff00", "-o",
+                                 str(tmp_path / "p.png"), "--size", "300x200", "--grid", "8x8", "--axes-out", str(axes)])
+    assert r.exit_code == 0, r.output
+    entries = json.loads(axes.read_text())["legend"]["entries"]
+    assert [(e["text"], e["color"]) for e in entries] == [("x", "#ff0000"), ("-x", "#00ff00"), ("0.5", "#2ca02c")]
+
+
+def test_camera_round_trip_keeps_picture_and_layout(tmp_path):
+    """--camera-out, then --camera: the same image and the same --axes-out (labels are placed for the camera)."""
+    run = CliRunner().invoke
+    base = ["plot", "sin(x)*cos(y)", "--size", "320x240", "--grid", "20x20", "--colormap", "viridis"]
+    r = run(cli, base + ["-o", str(tmp_path / "a.png"), "--camera-out", str(tmp_path / "c.json"),
+                         "--axes-out", str(tmp_path / "a.json")])
+    assert r.exit_code == 0, r.output
+    r = run(cli, base + ["-o", str(tmp_path / "b.png"), "--camera", str(tmp_path / "c.json"),
+                         "--axes-out", str(tmp_path / "b.json")])
+    assert r.exit_code == 0, r.output
+    import imageio.v3 as iio
+    assert np.array_equal(iio.imread(tmp_path / "a.png"), iio.imread(tmp_path / "b.png"))
+    assert json.loads((tmp_path / "a.json").read_text()) == json.loads((tmp_path / "b.json").read_text())
+
+
+def test_render_and_param_take_axes_on_request():
+    import trimesh
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    frame = surfcli.render_mesh(surfcli.Mesh(mesh.vertices * [2, 1, 1], mesh.faces), size=(320, 240), aa=1,
+                                axes="box")
+    xs = [t["value"] for t in frame.axes["ticks"] if t["axis"] == "x"]
+    assert min(xs) >= -2 and max(xs) <= 2 and len(xs) >= 3          # equal aspect: the data's own box
+    assert np.allclose(frame.mesh.vertices.max(axis=0), mesh.vertices.max(axis=0) * [2, 1, 1])
+
+
+def test_text_on_a_transparent_background_sets_alpha():
+    frame = surfcli.plot("x*y", size=(300, 200), aa=1, grid=(8, 8), background="none", title="Title")
+    x0, y0, x1, y1 = frame.axes["title"]["bbox"]
+    alpha = frame.color[y0:y1, x0:x1, 3]
+    assert frame.color.shape[2] == 4 and alpha.max() == 255 and alpha.min() == 0
+    assert frame.color[0, 0, 3] == 0
+
+
+def test_axes_lines_are_depth_tested():
+    """Box edges are hidden where the surface lies in front of them and drawn where nothing covers them:
+    the floor edges of a white plane at z = 0 in a box from z = -1 to 1, seen from above."""
+    frame = surfcli.plot("0*x", size=(320, 240), aa=1, grid=(10, 10), elevation=50, shade="none",
+                         color="white", zrange=(-1, 6), xlabel="", ylabel="", zlabel="")
+    cam = frame.camera
+    world = frame.mesh.vertices
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    z = [t["world"][2] for t in frame.axes["ticks"] if t["axis"] == "x"][0]             # the floor's world z
+    ztop = z + 3.0                                      # --aspect box: the box is 4 x 4 x 3 world units
+    others = []                                         # the other edges' projections: vertical and top
+    for x in (lo[0], hi[0]):
+        for y in (lo[1], hi[1]):
+            others.append(_project(cam, [(x, y, z), (x, y, ztop)]))
+    for a, b in (((lo[0], lo[1]), (hi[0], lo[1])), ((hi[0], lo[1]), (hi[0], hi[1])),
+                 ((hi[0], hi[1]), (lo[0], hi[1])), ((lo[0], hi[1]), (lo[0], lo[1]))):
+        others.append(_project(cam, [(a[0], a[1], ztop), (b[0], b[1], ztop)]))
+
+    def near_other(q):
+        for a, b in others:
+            d = b - a
+            u = np.clip(np.dot(q - a, d) / np.dot(d, d), 0, 1)
+            if np.hypot(*(a + u * d - q)) < 4:
+                return True
+        return False
+
+    t = np.linspace(0.02, 0.98, 200)[:, None]
+    hidden = shown = 0
+    depth = frame.depth
+    v = cam.view
+    for a, b in (((lo[0], lo[1]), (hi[0], lo[1])), ((hi[0], lo[1]), (hi[0], hi[1])),
+                 ((hi[0], hi[1]), (lo[0], hi[1])), ((lo[0], hi[1]), (lo[0], lo[1]))):
+        p = np.column_stack([a[0] + t[:, 0] * (b[0] - a[0]), a[1] + t[:, 0] * (b[1] - a[1]), np.full(len(t), z)])
+        px = _project(cam, p)
+        eye = -(p @ v[2, :3] + v[2, 3])
+        for (x, y), d in zip(px, eye):
+            i, j = int(x), int(y)
+            if not (2 <= i < 318 and 2 <= j < 238) or abs(x - i - 0.5) > 0.3 or abs(y - j - 0.5) > 0.3:
+                continue
+            if near_other(np.array([x, y])):
+                continue
+            if np.isfinite(depth[j, i]) and depth[j, i] < d - 0.05:
+                hidden += 1
+                assert np.all(frame.color[j, i] == 255), (x, y)      # under the white plane: not drawn
+            elif not np.isfinite(depth[j, i]):
+                shown += 1
+                assert frame.color[j, i].max() < 200, (x, y)          # in the open: a dark line
+    assert hidden > 5 and shown > 5

@@ -773,6 +773,11 @@ Examples:
   surfcli plot "x*y" --colormap coolwarm --color-by "x" --clim -5:5
   surfcli plot "sin(x)*cos(y)" --texture photo.jpg
   surfcli plot "x^2+y^2 < 1 ? 1/0 : log(x^2+y^2)" --x -3:3 --y -3:3   (1/0 leaves a hole)
+  surfcli plot "x*exp(-x^2-y^2)" --x -2:2 --y -2:2 --colormap viridis --contours 10 --contour-labels
+  surfcli plot "sin(x)*cos(y)" --axes panes --zlabel height        (matplotlib's look)
+  surfcli plot "x^2-y^2" "2*x*y" --x -2:2 --y -2:2                  (two surfaces and a key)
+  surfcli plot "1/(x^2+y^2)" --x -2:2 --y -2:2 --zrange 0:5        (cut at z = 0 and 5)
+  surfcli plot "sin(x)*cos(y)" --axes none --aspect equal           (the bare surface, true proportions)
 
 \b
 Expressions use x and y, the constants pi and e, + - * / % ^ (or **),

@@ -39,7 +39,7 @@ two repeated until they agree.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -351,18 +351,6 @@ def _boxes_overlap(a: np.ndarray, b: np.ndarray, gap: float = 1.0) -> bool:
 def _support(half: np.ndarray, u: np.ndarray) -> float:
     """How far a box of half extents reaches along unit direction u from its centre."""
     return abs(u[0]) * half[0] + abs(u[1]) * half[1]
-
-
-@dataclass
-class AxisPlan:
-    edge: Edge
-    lo: float                        # data range of the axis
-    hi: float
-    scale: float                     # world = data * scale
-    values: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    labels: list = field(default_factory=list)
-    offset_text: str = ""
-
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -547,11 +547,7 @@ def _contours(mesh, settings, used, data_box, scale, code0: int, font: float):
     levels = contour_levels(settings.contours, lo, hi)
     if len(levels) == 0:
         return None
-    faces = mesh.faces
-    floor = mesh.extras.get("floor")
-    if floor is not None:
-        faces = faces[floor[0]:]
-    c = contour_segments(mesh.vertices, faces, values, levels)
+    c = contour_segments(mesh.vertices, mesh.faces, values, levels)      # (before the floor is added)
     if len(c.segments) == 0:
         return None
     color = settings.contour_color[:3] if settings.contour_color is not None else DEFAULT_CONTOUR_COLOR

@@ -602,17 +602,18 @@ def _world(mesh: Mesh, settings: RenderSettings):
     changes = {"vertices": mesh.vertices * scale, "extras": extras}
     if mesh.normals is not None:
         # normals transform by the inverse transpose: n / scale, renormalised (exact for the
-        # area-weighted sums of cross products the sources make)
-        n = mesh.normals.astype(np.float64) / (scale / scale.min())     # components <= 1: no overflow
+        # area-weighted sums of cross products the sources make); divided by scale / min(scale),
+        # every component stays <= 1, so nothing overflows
+        n = mesh.normals / (scale / scale.min()).astype(np.float32)
+        length = np.sqrt(np.einsum("ij,ij->i", n, n))
+        bad = ~(length > 0)
         with np.errstate(invalid="ignore", divide="ignore"):
-            n /= np.sqrt(np.einsum("ij,ij->i", n, n))[:, None]
-        n = np.where(np.isfinite(n), n, 0.0)
-        bad = ~(np.abs(n).max(axis=1) > 0)
+            n /= length[:, None]
         if bad.any():
             # normals the data's scale could not hold (a plane at 1e308): from the scaled geometry
             from .mesh import averaged_vertex_normals
             n[bad] = averaged_vertex_normals(changes["vertices"], mesh.faces)[bad]
-        changes["normals"] = n.astype(np.float32)
+        changes["normals"] = n
     return mesh.with_(**changes), scale, (lo, hi)
 
 

@@ -336,7 +336,6 @@ class Label:
     value: float = 0.0
     world: np.ndarray | None = None  # the tick mark's world position (ticks)
     ink: tuple = (0, 0, 0, 0)        # measured ink box relative to the text's anchor (text.measure)
-    offset_text: str = ""            # (an axis' first tick) the axis' offset or scale text
     centre: np.ndarray | None = None  # (2,) image pixels of the ink box's centre, once placed
 
     def extents(self) -> np.ndarray:
@@ -369,6 +368,7 @@ class Placer:
         self.names = labels
         self.font = font
         self.centre_w = (0.5 * lo + 0.5 * hi) * scale
+        self.offsets = {}                   # axis -> its tick labels' offset or scale text
 
     def _pix(self, k: float, world: np.ndarray) -> np.ndarray:
         """Pixel offsets k * eye-plane point (y down), up to the window's translation."""
@@ -426,11 +426,13 @@ class Placer:
             ok = all(not _boxes_overlap(boxes[i], boxes[j]) for i in range(len(boxes)) for j in range(i))
             ok = ok and all(not _boxes_overlap(b, self.box(k, q)) for b in boxes for q in placed)
             if ok:
-                labels[0].offset_text = fmt.offset if fmt.offset else ""
+                self.offsets[axis] = fmt.offset
                 return labels
             if not best:
                 best = labels
         # even one interval crowds (a very short axis): keep the labels that fit, greedily
+        if best:
+            self.offsets[axis] = format_ticks(np.array([lab.value for lab in best]), step).offset
         kept = []
         for lab in best:
             b = self.box(k, lab)
@@ -497,6 +499,7 @@ class Placer:
 
     def place(self, k: float) -> list:
         """Every label at scale k: the ticks of x, y, z (in that order of priority), offsets, axis names."""
+        self.offsets = {}
         out: list = []
         per_axis = []
         for axis in range(3):
@@ -505,7 +508,7 @@ class Placer:
             out.extend(ticks)
         for axis in range(3):
             ticks = per_axis[axis]
-            offset = getattr(ticks[0], "offset_text", "") if ticks else ""
+            offset = self.offsets.get(axis, "") if ticks else ""
             lab = self.axis_label(axis, k, ticks, out, offset, kind="offset", at=1.0) if offset else None
             if lab is not None:
                 out.append(lab)

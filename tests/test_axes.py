@@ -380,3 +380,16 @@ def test_axes_lines_are_depth_tested():
                 shown += 1
                 assert frame.color[j, i].max() < 200, (x, y)          # in the open: a dark line
     assert hidden > 5 and shown > 5
+
+
+def test_offset_and_scale_texts_sit_at_the_axis_ends():
+    """An offset range (x near 1e6), a tiny one (y up to 1e-6) and z up to 1e-12: each axis' labels are
+    short, and its offset or scale text is drawn, so that label x scale + offset gives the value."""
+    frame = surfcli.plot("(x-1e6)*y*1e-6", x=(1e6, 1e6 + 1), y=(0, 1e-6), size=(640, 480), aa=1, grid=(10, 10))
+    offsets = {lab["axis"]: lab["text"] for lab in frame.axes["labels"] if lab["kind"] == "offset"}
+    assert offsets == {"x": "+1×10⁶", "y": "×10⁻⁶", "z": "×10⁻¹²"}
+    factor = {"x": (1.0, 1e6), "y": (1e-6, 0.0), "z": (1e-12, 0.0)}
+    for t in frame.axes["ticks"]:
+        scale, offset = factor[t["axis"]]
+        assert float(t["label"].replace("−", "-")) * scale + offset == pytest.approx(t["value"], rel=1e-9, abs=1e-18)
+        assert len(t["label"]) <= 4

@@ -270,11 +270,14 @@ def orbit_view(lo_w: np.ndarray, hi_w: np.ndarray, azimuth: float, elevation: fl
 
 
 def fit_scale(anchors: np.ndarray, extents: np.ndarray, region) -> tuple[float, float, float]:
-    """(k, cx, cy): the largest scale k (pixels per eye-plane unit) and the window centre that put every
-    anchor's box inside region (x0, y0, x1, y1) pixels, centred in it.
+    """(k, sx, sy): the largest scale k (pixels per eye-plane unit) that puts every anchor's box inside
+    region (x0, y0, x1, y1) pixels, and the shifts that centre them there: the middle of the boxes'
+    span at scale k (pixels k * anchor + extent, y down) minus the region's middle.
 
     anchors (n, 2) eye-plane points; extents (n, 4) each box's (left, top, right, bottom) in pixels
-    relative to its anchor's pixel (left, top <= 0).  k = 0 when the boxes alone do not fit.
+    relative to its anchor's pixel (left, top <= 0).  The span's width k * (p_i - p_j) + right_i -
+    left_j is convex and increasing in k, so the largest k is found by bisection.  k = 0 when the boxes
+    alone do not fit.
     """
     x0, y0, x1, y1 = (float(v) for v in region)
     px = anchors[:, 0]
@@ -291,10 +294,10 @@ def fit_scale(anchors: np.ndarray, extents: np.ndarray, region) -> tuple[float, 
         spread = float(p.max() - p.min())
         if spread <= 0:
             continue
-        a, b = 0.0, 1.0
+        a, b = 0.0, room / spread        # the scale at which the anchors alone fill the room
         while width(b, p, lo, hi) <= room and b < 1e300:
             a, b = b, 2.0 * b
-        for _ in range(48):              # bisection on a convex, increasing function (to 2^-48 of k)
+        for _ in range(60):              # bisection (to 2^-60 of the bracket)
             m = 0.5 * (a + b)
             if width(m, p, lo, hi) <= room:
                 a = m

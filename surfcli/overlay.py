@@ -390,6 +390,7 @@ def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphe
         lines.append((ax.points, ax.segments, ax.code, ax.width))
         colors.extend(ax.colors)
         if ax.panes:
+            _check_panes_budget(settings, W, H)
             ov.background = _panes(ax.panes, W, H, background_rgb)
     else:
         if settings.camera is not None:
@@ -500,6 +501,18 @@ def _plan_legend(entries, font, region, W, m) -> Legend:
         sy0 = int(round(cy - sw / 2.0))
         items.append((TextItem(text, sx0 + sw + PAD, cy, size, anchor="lm"), tuple(rgb), (sx0, sy0, sx0 + sw, sy0 + sw)))
     return Legend(items, (x0, y0, x0 + lw, int(y0 + 2 * PAD + row * len(entries))))
+
+
+PANES_BYTES = 12 + 4 + 4 + 2        # per pixel: the float32 image, its 2 x 2 coverage mask and sums
+
+
+def _check_panes_budget(settings, W: int, H: int) -> None:
+    from .render import BudgetError, format_bytes, memory_budget
+    need = PANES_BYTES * W * H
+    if need > memory_budget(settings):
+        raise BudgetError(f"--axes panes needs about {format_bytes(need)} for its background image "
+                          f"({W}x{H} pixels), over the budget of {format_bytes(memory_budget(settings))}; "
+                          "raise it with --max-memory or SURFCLI_MAX_MEMORY, or use --axes box")
 
 
 def _panes(quads, W: int, H: int, background_rgb) -> np.ndarray:

@@ -500,7 +500,8 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
         timings["shade"] = time.perf_counter() - t
         if look.shadow_seconds:
             timings["shadows"] = look.shadow_seconds
-        plan = plan_for(look.planes if polygons else 0, look.extra_bytes)
+        held = overlay.background.nbytes if overlay is not None and overlay.background is not None else 0
+        plan = plan_for(look.planes if polygons else 0, look.extra_bytes + held)      # (+ the panes' image)
         check_budget(plan, settings)
         limit = _fragment_budget(plan, settings, look.planes if polygons else 0) if alpha.blended else 0
 

@@ -393,3 +393,14 @@ def test_offset_and_scale_texts_sit_at_the_axis_ends():
         scale, offset = factor[t["axis"]]
         assert float(t["label"].replace("−", "-")) * scale + offset == pytest.approx(t["value"], rel=1e-9, abs=1e-18)
         assert len(t["label"]) <= 4
+
+
+def test_panes_image_is_within_the_memory_budget(tmp_path):
+    out = tmp_path / "p.png"
+    r = CliRunner().invoke(cli, ["plot", "x", "--axes", "panes", "--size", "4000x3000", "--aa", "1", "--grid", "8x8",
+                                 "--max-memory", "250M", "-o", str(out)])
+    assert r.exit_code == 1 and "panes" in r.output and "budget" in r.output, r.output
+    assert not out.exists()
+    r = CliRunner().invoke(cli, ["plot", "x", "--axes", "box", "--size", "4000x3000", "--aa", "1", "--grid", "8x8",
+                                 "--max-memory", "250M", "-o", str(out)])
+    assert r.exit_code == 0, r.output

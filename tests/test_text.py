@@ -41,7 +41,8 @@ def _clip(box, shape):
 def test_font_ships_with_the_package():
     assert FONT_FILE.is_file() and FONT_FILE.stat().st_size > 100_000
     assert LICENSE_FILE.is_file() and "Bitstream" in LICENSE_FILE.read_text()
-    pyproject = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())
+    # (the repository's pyproject.toml: the package may be installed elsewhere, as CI installs it)
+    pyproject = tomllib.loads((Path(__file__).resolve().parent.parent / "pyproject.toml").read_text())
     data = pyproject["tool"]["setuptools"]["package-data"]["surfcli"]
     assert "data/fonts/DejaVuSans.ttf" in data and "data/fonts/LICENSE-DejaVu.txt" in data
 

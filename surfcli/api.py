@@ -479,7 +479,7 @@ def _warm() -> dict:
 
 
 def _timed_render(mesh: Mesh, settings: RenderSettings, stage: str, seconds: float, jit: dict) -> Frame:
-    frame = render(mesh, settings)
+    frame = render(mesh, settings, owned=True)          # (the sources' own fresh meshes)
     frame.timings = {**jit, stage: seconds, **frame.timings}
     return frame
 

@@ -422,8 +422,12 @@ class Look:
         return k + 2 * self.derivatives
 
 
-def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
-    """Render a mesh into a :class:`Frame` (see the module docstring)."""
+def render(mesh: Mesh, settings: RenderSettings | None = None, *, owned: bool = False) -> Frame:
+    """Render a mesh into a :class:`Frame` (see the module docstring).
+
+    owned: the caller hands the mesh over (a source's fresh tessellation): ``--aspect``'s scaling
+    may then change its vertices and normals in place rather than copy them.
+    """
     from . import raster
     from .kernels import warm
     from .kernels.program import OP_ALWAYS, OP_DRAW
@@ -438,7 +442,7 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     mesh = _valid_faces(mesh)
     if mesh.n_faces == 0:
         raise MeshError("nothing to draw: no valid triangles")
-    mesh, scale, data_box = _world(mesh, settings)
+    mesh, scale, data_box = _world(mesh, settings, owned)
     aa = int(settings.aa)
     width, height = settings.image_size()
     surface = settings.style.startswith("surface")
@@ -572,10 +576,11 @@ def render(mesh: Mesh, settings: RenderSettings | None = None) -> Frame:
     return result
 
 
-def _world(mesh: Mesh, settings: RenderSettings):
+def _world(mesh: Mesh, settings: RenderSettings, owned: bool = False):
     """(mesh in world space, scale (3,), data box (lo, hi)): the mesh cut at --zrange's planes, then
     scaled per axis by --aspect (world = data x scale; see surfcli.axes).  The colour-by value stays
-    the data's (a scaled mesh keeps its data z as its colour values)."""
+    the data's (a scaled mesh keeps its data z as its colour values, when a colour map or contours
+    use them).  owned: the mesh's vertices and normals may be scaled in place (no copies)."""
     from .axes import data_scale, nonsingular_box, parse_aspect
     from .camera import bounds
     aspect = parse_aspect(settings.aspect)
@@ -595,17 +600,27 @@ def _world(mesh: Mesh, settings: RenderSettings):
     if (scale == 1.0).all():
         return mesh, scale, (lo, hi)
     extras = dict(mesh.extras)
-    if extras.get("color_values") is None:
+    if extras.get("color_values") is None and (settings.colormap is not None or settings.contours is not None):
         extras["color_values"] = mesh.vertices[:, 2].copy()
     if extras.get("lines") is not None:
         pts, segs = extras["lines"]
         extras["lines"] = (np.asarray(pts, dtype=np.float64) * scale, segs)
-    changes = {"vertices": mesh.vertices * scale, "extras": extras}
+    if owned and mesh.vertices.flags.writeable:
+        vertices = mesh.vertices
+        vertices *= scale
+    else:
+        vertices = mesh.vertices * scale
+    changes = {"vertices": vertices, "extras": extras}
     if mesh.normals is not None:
         # normals transform by the inverse transpose: n / scale, renormalised (exact for the
         # area-weighted sums of cross products the sources make); divided by scale / min(scale),
         # every component stays <= 1, so nothing overflows
-        n = mesh.normals / (scale / scale.min()).astype(np.float32)
+        ratio = (scale / scale.min()).astype(np.float32)
+        if owned and mesh.normals.flags.writeable:
+            n = mesh.normals
+            n /= ratio
+        else:
+            n = mesh.normals / ratio
         length = np.sqrt(np.einsum("ij,ij->i", n, n))
         bad = ~(length > 0)
         with np.errstate(invalid="ignore", divide="ignore"):

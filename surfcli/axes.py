@@ -590,6 +590,7 @@ class AxesLayout:
     labels: list                     # Label, placed: .centre (2,) pixels
     ticks: list                      # the tick labels (Label) with their world positions
     font: float
+    fit: float = 0.0                 # the scale fitted (pixels per eye-plane unit, before zoom)
 
 
 def default_font_size(width: int, height: int) -> float:
@@ -599,7 +600,7 @@ def default_font_size(width: int, height: int) -> float:
 
 def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box", names=("x", "y", "z"),
            font: float, azimuth: float, elevation: float, fov: float, ortho: bool, zoom: float = 1.0,
-           camera: Camera | None = None, edge_color=EDGE_COLOR) -> AxesLayout:
+           camera: Camera | None = None, edge_color=EDGE_COLOR, fixed_scale: float | None = None) -> AxesLayout:
     """The axes of the data box (lo, hi) (3,) scaled by scale (3,) into world space, in an image of
     width x height whose plot area is region (x0, y0, x1, y1) pixels.
 
@@ -607,6 +608,11 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
     labels).  A given camera is kept, and the labels are placed for it.  The font shrinks, down to
     MIN_FONT pixels, until the labels fit with the box at least MIN_BOX of the size it has without
     them; if even that does not fit, the axes are drawn without labels.
+
+    fixed_scale: the scale (pixels per eye-plane unit, before zoom) to draw at, with the labels in
+    ``font``, instead of the fitted one: the frames of a turntable take the smallest of their fits
+    (:attr:`AxesLayout.fit`, :attr:`AxesLayout.font`), so that they do not change size; the box and
+    its labels are centred in the region at that scale.
     """
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
@@ -621,19 +627,25 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
     labels: list = []
     k = sx = sy = 0.0
     k_box = fit_scale(*Placer(view, edges, lo, hi, scale, names, size).anchors([], 0.0), region)[0]
-    while True:
+    if fixed_scale is not None and camera is None:
         placer = Placer(view, edges, lo, hi, scale, names, size)
-        if camera is not None:
-            k = _camera_scale(camera)
-            labels = placer.place(k)
-            break
-        k, sx, sy, labels = fit_labels(placer, region)
-        if k >= MIN_BOX * k_box:
-            break
-        k = 0.0                                       # the labels would squeeze the box: smaller ones
-        if size <= MIN_FONT:
-            break
-        size = max(MIN_FONT, math.floor(size * 0.8))
+        k = float(fixed_scale)
+        labels = _without_overlaps(placer, placer.place(k), k)
+        sx, sy = _centring(k, *placer.anchors(labels, k), region)
+    else:
+        while True:
+            placer = Placer(view, edges, lo, hi, scale, names, size)
+            if camera is not None:
+                k = _camera_scale(camera)
+                labels = placer.place(k)
+                break
+            k, sx, sy, labels = fit_labels(placer, region)
+            if k >= MIN_BOX * k_box:
+                break
+            k = 0.0                                       # the labels would squeeze the box: smaller ones
+            if size <= MIN_FONT:
+                break
+            size = max(MIN_FONT, math.floor(size * 0.8))
     if camera is None:
         if k <= 0:                                    # not even the smallest labels fit: the box alone
             labels = []
@@ -642,6 +654,7 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
             if k <= 0:
                 raise LayoutError(f"a {width}x{height} image has no room for the axes")
         x0, y0, x1, y1 = (float(v) for v in region)
+        fit = k
         cx = (width / 2.0 + sx) / k
         cy = (-sy - height / 2.0) / k
         if zoom != 1.0:                              # about the plot area's centre
@@ -651,6 +664,8 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
             cx = px - ((x0 + x1) / 2 - width / 2) / k
             cy = py + ((y0 + y1) / 2 - height / 2) / k
         camera = view.camera(width, height, k, cx, cy)
+    else:
+        fit = k
     _place_in_image(camera, view, labels, k)
     highs = far_faces(view.view, lo_w, hi_w)
     lines = _lines(camera, edges, labels, lo_w, hi_w, highs, style, scale, edge_color)
@@ -658,7 +673,18 @@ def layout(lo, hi, scale, width: int, height: int, region, *, style: str = "box"
     if style == "panes":
         panes = [pixels(camera, quad) for quad in far_face_corners(highs, lo_w, hi_w)]
     ticks = [lab for lab in labels if lab.kind == "tick"]
-    return AxesLayout(camera, *lines, panes, labels, ticks, size)
+    return AxesLayout(camera, *lines, panes, labels, ticks, size, fit)
+
+
+def _centring(k: float, anchors: np.ndarray, extents: np.ndarray, region) -> tuple[float, float]:
+    """(sx, sy): the shifts that centre the boxes at scale k in region (as :func:`fit_scale`'s)."""
+    x0, y0, x1, y1 = (float(v) for v in region)
+    px, py = anchors[:, 0], -anchors[:, 1]
+    left = float(np.min(k * px + extents[:, 0]))
+    right = float(np.max(k * px + extents[:, 2]))
+    top = float(np.min(k * py + extents[:, 1]))
+    bottom = float(np.max(k * py + extents[:, 3]))
+    return (left + right) / 2 - (x0 + x1) / 2, (top + bottom) / 2 - (y0 + y1) / 2
 
 
 def _camera_scale(camera: Camera) -> float:

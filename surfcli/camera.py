@@ -369,3 +369,73 @@ def frame(points: np.ndarray, width: int, height: int, azimuth: float = DEFAULT_
         raise CameraError(f"cannot frame the object: it is {2 * radius:.3g} across at coordinates up to "
                           f"{scale:.3g}, beyond what double precision can frame")
     return Camera(int(width), int(height), view, proj)
+
+
+def orbit_azimuths(azimuth: float, frames: int) -> list[float]:
+    """The azimuths of a turntable of `frames` frames: azimuth + 360 i / frames, i = 0..frames-1."""
+    return [float(azimuth) + 360.0 * i / int(frames) for i in range(int(frames))]
+
+
+class Orbit:
+    """One framing for a whole orbit: cameras at several azimuths (one elevation) that share a
+    projection window, so that an object turning on a turntable neither jumps nor gets cut off.
+
+    Each azimuth's eye sits where :func:`frame` puts it (orbiting the bounding box's centre at the
+    same distance); the window is the union of every view's projected extent, centred on the orbit's
+    axis horizontally (the box's centre stays in the middle of the picture) and on the union of the
+    vertical extents, with :func:`frame`'s margin and ``zoom``.
+    """
+
+    def __init__(self, points: np.ndarray, azimuths, elevation: float = DEFAULT_ELEVATION,
+                 fov: float = DEFAULT_FOV, ortho: bool = False, zoom: float = 1.0, margin: float = MARGIN,
+                 used: np.ndarray | None = None):
+        from .kernels import registry
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        used = np.ones(len(pts), dtype=np.uint8) if used is None else np.ascontiguousarray(used, dtype=np.uint8)
+        self.azimuths = [float(a) for a in azimuths]
+        if not self.azimuths:
+            raise CameraError("an orbit needs at least one azimuth")
+        self.ortho, self.zoom, self.margin = bool(ortho), float(zoom), float(margin)
+        self.views, exts = [], []
+        for az in self.azimuths:
+            # frame() places the eye (and checks the object can be framed); its window is replaced
+            cam = frame(pts, 1, 1, az, elevation, fov, ortho, zoom, margin, used)
+            ext = np.empty(6)
+            registry.get()._view_extents(pts, used, cam.view, self.ortho, ext)
+            self.views.append((cam.view, cam.projection))
+            exts.append(ext)
+        e = np.array(exts)
+        self.hx = float(np.maximum(np.abs(e[:, 0]), np.abs(e[:, 1])).max())     # about the orbit's axis
+        self.ymin, self.ymax = float(e[:, 2].min()), float(e[:, 3].max())
+        self.dmin, self.dmax = float(e[:, 4].min()), float(e[:, 5].max())
+        lo, hi, self.radius = bounds(pts, used)
+
+    def __len__(self) -> int:
+        return len(self.azimuths)
+
+    def camera(self, i: int, width: int, height: int) -> Camera:
+        """The camera of frame i for a width x height image."""
+        view, proj0 = self.views[i]
+        cy = 0.5 * (self.ymin + self.ymax)
+        hy = 0.5 * (self.ymax - self.ymin)
+        aspect = width / height
+        half_h = max(hy, self.hx / aspect)
+        if not half_h > 0:
+            half_h = 1.0 / abs(proj0[1, 1]) if proj0[1, 1] else 1.0
+        half_h /= (1.0 - 2.0 * self.margin)
+        half_h /= self.zoom
+        half_w = half_h * aspect
+        pad = max(0.02 * (self.dmax - self.dmin), 1e-3 * self.radius)
+        near, far = self.dmin - pad, self.dmax + pad
+        if self.ortho:
+            proj = _ortho_window(1.0 / half_w, 1.0 / half_h, 0.0, cy, near, far)
+        else:
+            near = max(near, 1e-3 * self.dmin)
+            proj = _perspective_window(1.0 / half_w, 1.0 / half_h, 0.0, cy, near, far)
+            # frame()'s power-of-two rescaling of a tiny or huge object's clip coordinates
+            scale = abs(proj0[3, 2])
+            if scale != 1.0:
+                proj = proj * scale
+        if not (np.isfinite(view).all() and np.isfinite(proj).all()):
+            raise CameraError("cannot frame the object's orbit in double precision")
+        return Camera(int(width), int(height), view.copy(), proj)

@@ -328,11 +328,16 @@ def _region(width: int, height: int) -> tuple[float, list]:
     return m, [m, m, width - m, height - m]
 
 
-def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphere, background_rgb) -> Overlay | None:
+def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphere, background_rgb, *,
+            axes_fit=None, framing=None) -> Overlay | None:
     """The overlay of a render (see the module docstring), or None when it draws none.
 
     mesh: world space (data x scale); data_box: (lo, hi) (3,) the axes' data ranges; sphere: the
     mesh's bounding sphere (centre, radius); background_rgb: (3,) the background colour.
+    axes_fit: (scale, font): the axes drawn at this scale (pixels per eye-plane unit, before zoom) and
+    font size, not fitted to this view (the frames of a turntable share them; see
+    surfcli.axes.layout's ``fixed_scale``).  framing(width, height) -> Camera: without axes, the
+    camera of the plot area (default: surfcli.camera.frame's).
     """
     from . import text as T
     from .axes import default_font_size, layout
@@ -340,6 +345,9 @@ def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphe
         return None
     W, H = int(width), int(height)
     font = float(settings.font_size) if settings.font_size else default_font_size(W, H)
+    fixed_scale = None
+    if axes_fit is not None and settings.axes != "none" and settings.camera is None:
+        fixed_scale, axes_font = (float(v) for v in axes_fit)
     text_color = tuple(settings.text_color[:3]) if settings.text_color is not None else DEFAULT_TEXT_COLOR
     m, region = _region(W, H)
     ov = Overlay(None, np.zeros((0, 3)), np.zeros((0, 2), dtype=np.int32), np.zeros(0, dtype=np.int32),
@@ -382,9 +390,11 @@ def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphe
         lo, hi = data_box
         names = tuple(T.fit(T.clean(n or "", "an axis label"), font, 0.45 * W) for n in
                       (settings.xlabel, settings.ylabel, settings.zlabel))
-        ax = layout(lo, hi, scale, W, H, region, style=settings.axes, names=names, font=font,
+        ax = layout(lo, hi, scale, W, H, region, style=settings.axes, names=names,
+                    font=font if fixed_scale is None else axes_font,
                     azimuth=settings.azimuth, elevation=settings.elevation, fov=settings.fov,
-                    ortho=settings.ortho, zoom=settings.zoom, camera=settings.camera, edge_color=text_color)
+                    ortho=settings.ortho, zoom=settings.zoom, camera=settings.camera, edge_color=text_color,
+                    fixed_scale=fixed_scale)
         ov.axes = ax
         ov.camera = ax.camera
         lines.append((ax.points, ax.segments, ax.code, ax.width))
@@ -395,6 +405,9 @@ def prepare(mesh, settings, used, scale, data_box, width: int, height: int, sphe
     else:
         if settings.camera is not None:
             ov.camera = settings.camera
+        elif framing is not None:
+            rw, rh = int(round(region[2] - region[0])), int(round(region[3] - region[1]))
+            ov.camera = into_region(framing(max(1, rw), max(1, rh)), W, H, region)
         else:
             from .camera import frame
             rw, rh = int(round(region[2] - region[0])), int(round(region[3] - region[1]))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -428,152 +428,198 @@ def render(mesh: Mesh, settings: RenderSettings | None = None, *, owned: bool = 
     owned: the caller hands the mesh over (a source's fresh tessellation): ``--aspect``'s scaling
     may then change its vertices and normals in place rather than copy them.
     """
-    from . import raster
-    from .kernels import warm
-    from .kernels.program import OP_ALWAYS, OP_DRAW
+    return Scene(mesh, settings, owned=owned).render()
 
-    settings = settings or RenderSettings()
-    validate_settings(settings)
-    timings: dict = {}
-    compiled, seconds = warm.ensure_compiled()
-    if seconds is not None:
-        timings["compile" if compiled else "jit-load"] = seconds
 
-    mesh = _valid_faces(mesh)
-    if mesh.n_faces == 0:
-        raise MeshError("nothing to draw: no valid triangles")
-    mesh, scale, data_box = _world(mesh, settings, owned)
-    aa = int(settings.aa)
-    width, height = settings.image_size()
-    surface = settings.style.startswith("surface")
-    lines = settings.style != "surface"
-    polygons = surface or settings.hide_lines
-    op = OP_DRAW if settings.hidden == "zbuffer" else OP_ALWAYS
+class Scene:
+    """A mesh prepared for rendering once and drawn from any number of views (a turntable).
 
-    # a first plan with the largest varying count, before any per-vertex work
-    points = segments = None
-    if lines:
-        points, segments = line_geometry(mesh, settings.style)
+    What does not depend on the view is done here: the settings' checks, the kernels' loading,
+    the valid faces, the cut at ``zrange`` and the ``aspect`` scaling, the line geometry, the
+    bounding sphere, the floor and the memory check.  :meth:`render` then frames (or takes) a
+    camera, builds the overlay, lights and shades for that view, and rasterizes.
+    """
 
-    floor_extra = (FLOOR_VERTICES, FLOOR_FACES) if settings.floor else (0, 0)
-    shadow_maps = ()
+    def __init__(self, mesh: Mesh, settings: RenderSettings | None = None, *, owned: bool = False):
+        from .kernels import warm
+        settings = settings or RenderSettings()
+        validate_settings(settings)
+        self.settings = settings
+        self.timings: dict = {}          # the preparation's, given to the first frame
+        compiled, seconds = warm.ensure_compiled()
+        if seconds is not None:
+            self.timings["compile" if compiled else "jit-load"] = seconds
+        mesh = _valid_faces(mesh)
+        if mesh.n_faces == 0:
+            raise MeshError("nothing to draw: no valid triangles")
+        mesh, self.scale, self.data_box = _world(mesh, settings, owned)
+        self.points = self.segments = None
+        if settings.style != "surface":
+            self.points, self.segments = line_geometry(mesh, settings.style)
+        self.floor_extra = (FLOOR_VERTICES, FLOOR_FACES) if settings.floor else (0, 0)
+        self.mesh = mesh                 # the object (without the floor), in world space
+        check_budget(self.plan_for(settings, max_planes(settings)), settings)
+        self.used = used_mask(mesh)
+        self.sphere = bounding_sphere(mesh.vertices, self.used)
+        self.scene_mesh, self.scene_used, self.n_floor, self.nv_floor = mesh, self.used, 0, 0
+        if settings.floor:
+            from .shadows import add_floor
+            self.scene_mesh, self.n_floor, self.nv_floor = add_floor(mesh, self.used, self.sphere,
+                                                                     settings.floor_color or _floor_default())
+            self.scene_used = np.concatenate([self.used, np.zeros(self.nv_floor, dtype=np.uint8)])
 
-    def plan_for(planes: int, extra: int = 0):
-        plan = make_plan(settings, mesh.n_vertices + floor_extra[0], mesh.n_faces + floor_extra[1], planes,
-                         0 if points is None else len(points), 0 if segments is None else len(segments), extra)
+    def plan_for(self, settings: RenderSettings, planes: int, extra: int = 0, shadow_maps=()):
+        plan = make_plan(settings, self.mesh.n_vertices + self.floor_extra[0],
+                         self.mesh.n_faces + self.floor_extra[1], planes,
+                         0 if self.points is None else len(self.points),
+                         0 if self.segments is None else len(self.segments), extra)
         plan.shadow_maps = shadow_maps
         return plan
 
-    check_budget(plan_for(max_planes(settings)), settings)
+    def overlay(self, azimuth: float | None = None, axes_fit=None):
+        """The overlay of the view at azimuth (default the settings'), or None when there is none.
 
-    used = used_mask(mesh)
-    sphere = bounding_sphere(mesh.vertices, used)
-    camera = settings.camera
-    overlay = None
-    from .overlay import wanted
-    if wanted(settings, mesh):
-        from .overlay import prepare
-        t = time.perf_counter()
-        overlay = prepare(mesh, settings, used, scale, data_box, width, height, sphere, rgb(settings.background))
-        camera = overlay.camera
-        timings["overlay"] = time.perf_counter() - t
-    if camera is None:
-        camera = frame(mesh.vertices, width, height, settings.azimuth, settings.elevation, settings.fov,
-                       settings.ortho, settings.zoom, used=used)
-    n_floor = 0
-    if settings.floor:
-        from .shadows import add_floor
-        mesh, n_floor, nv_floor = add_floor(mesh, used, sphere, settings.floor_color or _floor_default())
-        used = np.concatenate([used, np.zeros(nv_floor, dtype=np.uint8)])
-        if settings.camera is None:
-            # the framing is the object's; the depth range takes in the floor too
-            camera = _fit_depth(camera, mesh.vertices[mesh.n_vertices - nv_floor:])
-    if settings.shadows and surface and settings.shade != "none":
-        from .shadows import planned_maps
-        shadow_maps = planned_maps(settings, _lights(settings, camera, sphere))
-        check_budget(plan_for(max_planes(settings)), settings)
-    with Workers(settings.threads) as workers:
-        t = time.perf_counter()
-        if surface:
-            look = surface_look(mesh, camera, settings, sphere, used, workers)
-        else:                              # only the hiding fill (or nothing) under the lines
-            from .pipeline import constant_program
-            fill = rgb(settings.background if settings.fill is None else settings.fill)
-            look = Look(constant_program(fill, fill, rgb(settings.background), rgb(settings.line_color)))
-        alpha = _opacity_program(mesh, settings, look, surface)
-        timings["shade"] = time.perf_counter() - t
-        if look.shadow_seconds:
-            timings["shadows"] = look.shadow_seconds
-        held = overlay.background.nbytes if overlay is not None and overlay.background is not None else 0
-        plan = plan_for(look.planes if polygons else 0, look.extra_bytes + held)      # (+ the panes' image)
-        check_budget(plan, settings)
-        limit = _fragment_budget(plan, settings, look.planes if polygons else 0) if alpha.blended else 0
+        axes_fit: (scale, font) fixing the axes' scale and font (see surfcli.axes.layout)."""
+        from .overlay import prepare, wanted
+        settings = self.settings if azimuth is None else replace(self.settings, azimuth=float(azimuth))
+        if not wanted(settings, self.mesh):
+            return None
+        width, height = settings.image_size()
+        return prepare(self.mesh, settings, self.used, self.scale, self.data_box, width, height, self.sphere,
+                       rgb(settings.background), axes_fit=axes_fit)
 
-        t = time.perf_counter()
-        # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
-        order = draw_order(mesh, camera, settings.hidden)
-        if order is not None and n_floor:
-            order = np.concatenate([np.arange(n_floor), order[order >= n_floor]])     # the floor first
-        n_opaque = mesh.n_faces
-        if alpha.blended:
-            from .kernels.program import BLEND_DEPTH, BLEND_ORDER, P_BLEND
-            if settings.hidden == "zbuffer":
-                look.program.set(P_BLEND, BLEND_DEPTH)
-                if alpha.transparent:        # the opaque faces first, drawn by the z-buffer
-                    from .transparency import partition
-                    order, n_opaque = partition(alpha.faces)
-            else:                            # every face blended in drawing order (the painter's wrong answer)
-                look.program.set(P_BLEND, BLEND_ORDER)
-                n_opaque = 0
-        draw_faces = mesh.faces
-        if order is not None:
-            draw_faces = np.ascontiguousarray(mesh.faces[order])
-            look.program.reorder_faces(order)
-        mvp = camera.view_projection()
-        blend = dict(n_opaque=n_opaque, alpha=alpha.background < 1.0, limit=limit) if alpha.blended else None
-        over_lines = overlay is not None and overlay.has_lines
-        background = overlay.background if overlay is not None else None
-        if lines or (over_lines and blend is not None):
-            if not lines:                    # transparency under the overlay's lines: whole-frame buffers
-                points, segments = np.zeros((0, 3)), np.zeros((0, 2), dtype=np.int32)
-            color, depth_ndc, rstats = _render_lines(
-                mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
-                points, segments, workers, blend, overlay)
-        elif blend is not None:
-            color, rstats = _blended(raster.rasterize_blended, settings, plan.threads, look, mesh.vertices, draw_faces,
-                                     n_opaque, width, height, aa, mvp, look.program, look.var_f,
-                                     None if look.var_b is look.var_f else look.var_b, cull=settings.cull,
-                                     derivatives=look.derivatives, workers=workers, alpha=blend["alpha"],
-                                     limit=limit, background=background)
+    def render(self, azimuth: float | None = None, camera: Camera | None = None, *, framing=None,
+               axes_fit=None) -> Frame:
+        """One frame: at azimuth (default the settings'), with camera if given (it frames the object:
+        the floor's depth is still taken in), else framed as the settings say.
 
-            def depth_ndc():
-                one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
-                                       threads=settings.threads, matrix=mvp)
-                return one.depth
-        else:
-            color, rstats = raster.rasterize_resolved(
-                mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
-                None if look.var_b is look.var_f else look.var_b, cull=settings.cull, op=op,
-                derivatives=look.derivatives, workers=workers,
-                lines=_overlay_lines(overlay, camera, sphere) if over_lines else None, background=background)
+        framing(width, height) -> Camera: the camera for a picture of that size (an orbit's common
+        framing; for an overlay without axes, the plot area's size).  axes_fit: see :meth:`overlay`.
+        """
+        from . import raster
+        from .kernels.program import OP_ALWAYS, OP_DRAW
 
-            def depth_ndc():
-                one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
-                                       threads=settings.threads, matrix=mvp)
-                return one.depth
-        timings["raster"] = time.perf_counter() - t
+        settings = self.settings if azimuth is None else replace(self.settings, azimuth=float(azimuth))
+        timings, self.timings = self.timings, {}
+        mesh, used, sphere, n_floor = self.mesh, self.used, self.sphere, self.n_floor
+        aa = int(settings.aa)
+        width, height = settings.image_size()
+        surface = settings.style.startswith("surface")
+        lines = settings.style != "surface"
+        polygons = surface or settings.hide_lines
+        op = OP_DRAW if settings.hidden == "zbuffer" else OP_ALWAYS
+        points, segments = self.points, self.segments
+        shadow_maps = ()
 
-    stats = dict(rstats)
-    stats["vertices"] = mesh.n_vertices
-    _warn_if_empty(stats, settings)
-    result = Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
-                   back_vertex_colors=look.back_vertex_colors, base=look.base, timings=timings, stats=stats,
-                   _depth_ndc=depth_ndc)
-    if overlay is not None:
-        t = time.perf_counter()
-        result.axes = overlay.finish(result.color, depth=lambda: result.depth)
-        timings["overlay"] = timings.get("overlay", 0.0) + time.perf_counter() - t
-    return result
+        framed = camera is not None or framing is not None
+        if camera is None:
+            camera = settings.camera
+        overlay = None
+        from .overlay import wanted
+        if wanted(settings, mesh):
+            from .overlay import prepare
+            t = time.perf_counter()
+            overlay = prepare(mesh, settings, used, self.scale, self.data_box, width, height, sphere,
+                              rgb(settings.background), axes_fit=axes_fit, framing=framing)
+            camera = overlay.camera
+            timings["overlay"] = time.perf_counter() - t
+        if camera is None and framing is not None:
+            camera = framing(width, height)
+        if camera is None:
+            camera = frame(mesh.vertices, width, height, settings.azimuth, settings.elevation, settings.fov,
+                           settings.ortho, settings.zoom, used=used)
+        if settings.floor:
+            mesh, used = self.scene_mesh, self.scene_used
+            if settings.camera is None or framed:
+                # the framing is the object's; the depth range takes in the floor too
+                camera = _fit_depth(camera, mesh.vertices[mesh.n_vertices - self.nv_floor:])
+        if settings.shadows and surface and settings.shade != "none":
+            from .shadows import planned_maps
+            shadow_maps = planned_maps(settings, _lights(settings, camera, sphere))
+            check_budget(self.plan_for(settings, max_planes(settings), shadow_maps=shadow_maps), settings)
+        with Workers(settings.threads) as workers:
+            t = time.perf_counter()
+            if surface:
+                look = surface_look(mesh, camera, settings, sphere, used, workers)
+            else:                              # only the hiding fill (or nothing) under the lines
+                from .pipeline import constant_program
+                fill = rgb(settings.background if settings.fill is None else settings.fill)
+                look = Look(constant_program(fill, fill, rgb(settings.background), rgb(settings.line_color)))
+            alpha = _opacity_program(mesh, settings, look, surface)
+            timings["shade"] = time.perf_counter() - t
+            if look.shadow_seconds:
+                timings["shadows"] = look.shadow_seconds
+            held = overlay.background.nbytes if overlay is not None and overlay.background is not None else 0
+            plan = self.plan_for(settings, look.planes if polygons else 0, look.extra_bytes + held,
+                                 shadow_maps)      # (+ the panes' image)
+            check_budget(plan, settings)
+            limit = _fragment_budget(plan, settings, look.planes if polygons else 0) if alpha.blended else 0
+
+            t = time.perf_counter()
+            # hidden surfaces: the z-buffer, or no depth test and the faces in drawing order
+            order = draw_order(mesh, camera, settings.hidden)
+            if order is not None and n_floor:
+                order = np.concatenate([np.arange(n_floor), order[order >= n_floor]])     # the floor first
+            n_opaque = mesh.n_faces
+            if alpha.blended:
+                from .kernels.program import BLEND_DEPTH, BLEND_ORDER, P_BLEND
+                if settings.hidden == "zbuffer":
+                    look.program.set(P_BLEND, BLEND_DEPTH)
+                    if alpha.transparent:        # the opaque faces first, drawn by the z-buffer
+                        from .transparency import partition
+                        order, n_opaque = partition(alpha.faces)
+                else:                            # every face blended in drawing order (the painter's wrong answer)
+                    look.program.set(P_BLEND, BLEND_ORDER)
+                    n_opaque = 0
+            draw_faces = mesh.faces
+            if order is not None:
+                draw_faces = np.ascontiguousarray(mesh.faces[order])
+                look.program.reorder_faces(order)
+            mvp = camera.view_projection()
+            blend = dict(n_opaque=n_opaque, alpha=alpha.background < 1.0, limit=limit) if alpha.blended else None
+            over_lines = overlay is not None and overlay.has_lines
+            background = overlay.background if overlay is not None else None
+            if lines or (over_lines and blend is not None):
+                if not lines:                    # transparency under the overlay's lines: whole-frame buffers
+                    points, segments = np.zeros((0, 3)), np.zeros((0, 2), dtype=np.int32)
+                color, depth_ndc, rstats = _render_lines(
+                    mesh, draw_faces, camera, settings, sphere, width, height, aa, mvp, look, op, polygons,
+                    points, segments, workers, blend, overlay)
+            elif blend is not None:
+                color, rstats = _blended(raster.rasterize_blended, settings, plan.threads, look, mesh.vertices, draw_faces,
+                                         n_opaque, width, height, aa, mvp, look.program, look.var_f,
+                                         None if look.var_b is look.var_f else look.var_b, cull=settings.cull,
+                                         derivatives=look.derivatives, workers=workers, alpha=blend["alpha"],
+                                         limit=limit, background=background)
+
+                def depth_ndc():
+                    one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
+                                           threads=settings.threads, matrix=mvp)
+                    return one.depth
+            else:
+                color, rstats = raster.rasterize_resolved(
+                    mesh.vertices, draw_faces, width, height, aa, mvp, look.program, look.var_f,
+                    None if look.var_b is look.var_f else look.var_b, cull=settings.cull, op=op,
+                    derivatives=look.derivatives, workers=workers,
+                    lines=_overlay_lines(overlay, camera, sphere) if over_lines else None, background=background)
+
+                def depth_ndc():
+                    one = raster.rasterize(mesh.vertices, draw_faces, width, height, cull=settings.cull, op=op,
+                                           threads=settings.threads, matrix=mvp)
+                    return one.depth
+            timings["raster"] = time.perf_counter() - t
+
+        stats = dict(rstats)
+        stats["vertices"] = mesh.n_vertices
+        _warn_if_empty(stats, settings)
+        result = Frame(color=color, camera=camera, mesh=mesh, vertex_colors=look.vertex_colors,
+                       back_vertex_colors=look.back_vertex_colors, base=look.base, timings=timings, stats=stats,
+                       _depth_ndc=depth_ndc)
+        if overlay is not None:
+            t = time.perf_counter()
+            result.axes = overlay.finish(result.color, depth=lambda: result.depth)
+            timings["overlay"] = timings.get("overlay", 0.0) + time.perf_counter() - t
+        return result
 
 
 def _world(mesh: Mesh, settings: RenderSettings, owned: bool = False):

@@ -484,6 +484,83 @@ def _timed_render(mesh: Mesh, settings: RenderSettings, stage: str, seconds: flo
     return frame
 
 
+def turntable(source, *args, frames: int = 36, output=None, fps: float = 24.0, progress: bool = False,
+              keep: bool = True, **options) -> list:
+    """Render a turntable: ``frames`` frames orbiting 360 degrees in azimuth, as ``--turntable`` does.
+
+    source: ``"plot"`` or ``"param"`` followed by that call's arguments
+    (``turntable("plot", "sin(x)*cos(y)", x=(-3, 3), frames=36)``,
+    ``turntable("param", "cos(u)", "sin(u)", "v", u=(0, 6.3))``), a :class:`Mesh`, or a mesh file's
+    path (``turntable("bunny.ply", up="z")``); the other keywords are that source's and the render
+    options.  Frame i is the view at ``azimuth + 360 i / frames`` and ``elevation``, all framed
+    alike (see :mod:`surfcli.turntable`).  The source is built (tessellated or loaded) and prepared
+    once; only the camera changes from frame to frame.
+
+    output: an animation (.gif .webp .apng .mp4 .webm) or a frame template such as
+    ``"frames/{index:04d}.png"``, written atomically; fps: its frame rate; progress: a progress bar
+    on stderr.  Returns the list of :class:`Frame` (keep=False: an empty list, the frames only
+    written, none held but those an animation format needs).
+    """
+    from . import animation as tt
+    from .render import Scene
+    n = tt.check_frames(frames)
+    fps = tt.check_fps(fps)
+    path = tt.check_path(output, n) if output is not None else None
+    if "camera" in options and options["camera"] is not None:
+        raise ValueError("a turntable moves the camera around the object; it cannot be combined with camera")
+    owned = True
+    if isinstance(source, str) and source == "plot":
+        built = _plot_scene(*args, **options)
+    elif isinstance(source, str) and source == "param":
+        built = _param_scene(*args, **options)
+    elif isinstance(source, Mesh) or (hasattr(source, "vertices") and hasattr(source, "faces")):
+        built = _mesh_scene(source, *args, **options)
+        owned = False
+    elif isinstance(source, (str, Path)):
+        built = _file_scene(source, *args, **options)
+    else:
+        raise TypeError(f"turntable's source is 'plot', 'param', a Mesh or a mesh file's path, got "
+                        f"{type(source).__name__}")
+    mesh, settings, stage, seconds, jit = built
+    if path is not None and settings.background[3:] and settings.background[3] < 1.0 and not tt.alpha_ok(path):
+        raise ValueError(f"{path}: this format has no alpha channel for a transparent background; write "
+                         ".webp, .apng or a .png/.tif/.webp frame template")
+    scene = Scene(mesh, settings, owned=owned)
+    first = {**jit, stage: seconds}
+    writer = tt.open_writer(path, fps, n) if path is not None else None
+    out = []
+    try:
+        with tt.progress_bar(n, progress) as bar:
+            for f in tt.orbit(scene, n):
+                f.timings = {**first, **f.timings}
+                first = {}
+                if writer is not None:
+                    writer.add(f.color)
+                if keep:
+                    out.append(f)
+                bar.update(1)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if writer is not None:
+        writer.close()
+    return out
+
+
+def _mesh_scene(mesh, color_by=None, **options):
+    """render_mesh's mesh and settings: (mesh, settings, stage, seconds, jit timings)."""
+    if not isinstance(mesh, Mesh):
+        mesh = Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    settings = settings_from(**options)
+    cf, settings = _color_by(color_by, MESH_VALUES, settings)
+    preflight(settings)
+    if cf is not None:
+        mesh = mesh.with_(extras=dict(mesh.extras))
+        _set_values(mesh, cf, _xyz(mesh))
+    return mesh, settings, "mesh", 0.0, {}
+
+
 def _compiled(expr, variables):
     """Expression text (compiled), or a vectorised Python function of the variables."""
     from .sources.function import as_function
@@ -565,6 +642,11 @@ def plot(expr, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), color_by=None, col
     outside the rest (a pole) are left out of the picture (:func:`surfcli.zclip.bulk_range`),
     with a warning.  Everything is validated, and the memory budget checked, before the grid is built.
     """
+    return _timed_render(*_plot_scene(expr, x, y, grid, color_by, colors, **options))
+
+
+def _plot_scene(expr, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), color_by=None, colors=None, **options):
+    """plot's mesh and settings: (mesh, settings, stage, seconds, jit timings)."""
     from .sources.function import graph
     exprs = list(expr) if isinstance(expr, (list, tuple)) else [expr]
     if not exprs:
@@ -604,7 +686,7 @@ def plot(expr, x=(-5.0, 5.0), y=(-5.0, 5.0), grid=(150, 150), color_by=None, col
         mesh = _combined(meshes, [c[0] for c in checked], colors, settings)
         settings = replace(settings, color=None)         # the surfaces' colours are the mesh's
     settings = _spike_range(mesh, settings)
-    return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
+    return mesh, settings, "mesh", time.perf_counter() - t, jit
 
 
 def _combined(meshes: list, fns: list, colors, settings: RenderSettings) -> Mesh:
@@ -666,6 +748,11 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), c
 
     color_by: the colour map's value, an expression of u, v, x, y and z (see :func:`plot`).
     """
+    return _timed_render(*_param_scene(x, y, z, u, v, grid, color_by, **options))
+
+
+def _param_scene(x, y, z, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), color_by=None, **options):
+    """param's mesh and settings: (mesh, settings, stage, seconds, jit timings)."""
     from .sources.function import parametric
     settings = settings_from(**options)
     cf, settings = _color_by(color_by, PARAM_VALUES, settings)
@@ -685,7 +772,7 @@ def param(x: str, y: str, z: str, u=(0.0, 1.0), v=(0.0, 1.0), grid=(150, 150), c
     if settings.style.endswith("lines"):
         from .sources.function import parametric_lines
         mesh.extras["lines"] = parametric_lines(*fns, ru, rv, settings.lines, (nu, nv))
-    return _timed_render(mesh, settings, "mesh", time.perf_counter() - t, jit)
+    return mesh, settings, "mesh", time.perf_counter() - t, jit
 
 
 def load(path, up: str = "auto", crease: float | str | None = "auto", *, textures: bool = True,
@@ -712,6 +799,11 @@ def render_file(path, up: str = "auto", crease: float | str | None = "auto", col
     and z (after ``up``; see :func:`plot`).  Textures the file names that are
     missing or unreadable are warned about, and their material's colour drawn.
     """
+    return _timed_render(*_file_scene(path, up, crease, color_by, **options))
+
+
+def _file_scene(path, up: str = "auto", crease: float | str | None = "auto", color_by=None, **options):
+    """render_file's mesh and settings: (mesh, settings, stage, seconds, jit timings)."""
     settings = settings_from(**options)
     cf, settings = _color_by(color_by, MESH_VALUES, settings)
     preflight(settings)
@@ -722,7 +814,7 @@ def render_file(path, up: str = "auto", crease: float | str | None = "auto", col
                 textures=settings.texture is None and settings.colormap is None and settings.color is None)
     _texture_warnings(mesh, settings)
     _set_values(mesh, cf, _xyz(mesh))
-    return _timed_render(mesh, settings, "load", time.perf_counter() - t, jit)
+    return mesh, settings, "load", time.perf_counter() - t, jit
 
 
 def _texture_warnings(mesh: Mesh, settings: RenderSettings) -> None:
@@ -829,4 +921,4 @@ def read_camera(path, max_pixels: int | None = None) -> Camera:
 
 
 __all__ = ["Camera", "Frame", "Mesh", "MeshError", "RenderSettings", "load", "param", "plot",
-           "read_camera", "render_file", "render_mesh", "save", "settings_from"]
+           "read_camera", "render_file", "render_mesh", "save", "settings_from", "turntable"]

@@ -329,6 +329,23 @@ _HELP = {
 }
 
 
+def _frame_count(ctx, param, value):
+    if value is None:
+        return None
+    from .animation import MAX_FRAMES
+    if not 1 <= value <= MAX_FRAMES:
+        raise click.BadParameter(f"the frame count must be from 1 to {MAX_FRAMES}, got {value}", ctx=ctx,
+                                 param=param)
+    return value
+
+
+def _fps(ctx, param, value):
+    from .animation import MAX_FPS
+    if value is not None and value > MAX_FPS:
+        raise click.BadParameter(f"{value:g} frames a second is over the limit of {MAX_FPS:g}", ctx=ctx, param=param)
+    return value
+
+
 def render_options(kind: str, default_output: str):
     """The options every command shares, with help for command kind ("plot", "param", "render");
     default_output describes -o's default."""
@@ -344,6 +361,14 @@ def _render_options(fn, kind, default_output):
                      help=f"Image file to write (.png .jpg .bmp .tif .webp).  [default: {default_output}]"),
         click.option("--size", type=SizeType(), default="800x600", show_default=True,
                      help="Image size in pixels."),
+        click.option("--turntable", type=int, default=None, metavar="N", callback=_frame_count,
+                     help="Render N frames orbiting 360 degrees in azimuth from --azimuth, at --elevation "
+                          "(frame i at azimuth + 360 i / N), all framed alike, into an animation: -o's "
+                          "extension picks .gif (looping), .webp, .apng, .mp4 or .webm (mp4/webm need "
+                          "surfcli[video]), or a template such as frames/{index:04d}.png writes one image "
+                          "per frame.  1..10000.  [default: -o's name with .gif]"),
+        click.option("--fps", type=FloatType(0), default=24.0, show_default=True, callback=_fps,
+                     help="Frame rate of a --turntable animation."),
         click.option("--shade", type=click.Choice(["gouraud", "flat", "phong", "none"]), default="gouraud",
                      show_default=True,
                      help="gouraud (the light computed per vertex, colours interpolated), flat (per triangle), "
@@ -555,8 +580,11 @@ def _environment(opts: dict) -> None:
             opts["threads"] = n
 
 
-def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(), check=None):
+def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(), check=None, turntable=None):
     """Validate every option and path, render with make_frame(settings), write the outputs.
+
+    turntable(settings, **animation) renders and writes a --turntable animation (surfcli.api.turntable
+    with the command's source).
 
     check(settings), if given, validates the source's request (ranges, grid,
     budget) before anything is allocated; its ValueError is a usage error.
@@ -567,6 +595,18 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
 
     _environment(opts)
     given = {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+    spin = opts.get("turntable")
+    if spin is not None:
+        for name in ("camera_in", "camera_out", "depth_out", "mesh_out", "axes_out"):
+            if opts[name]:
+                option = "--camera" if name == "camera_in" else f"--{name.replace('_', '-')}"
+                raise click.UsageError(f"{option} cannot be combined with --turntable (it writes one picture's "
+                                       "data; a turntable moves the camera)")
+        if turntable is None:
+            raise click.UsageError("--turntable is not available for this command")
+        default_output = Path(default_output).with_suffix(".gif").name
+    elif "fps" in given:
+        raise click.UsageError("--fps sets the frame rate of a --turntable animation: give --turntable too")
     if opts["camera_in"]:
         clash = [f"--{n.replace('_', '-')}" for n in api.CAMERA_OPTIONS if n in given]
         if clash:
@@ -585,14 +625,24 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         if path is None:
             continue
         try:
-            p = check_output_path(path, kind_name)
+            if key == "image" and spin is not None:
+                from .animation import check_path
+                p = check_path(path, spin)
+            else:
+                p = check_output_path(path, kind_name)
         except ValueError as exc:
             raise click.BadParameter(str(exc), param_hint=option) from None
         for src in inputs:
             if _same_file(p, src) or p.resolve() == src.resolve():
                 raise click.BadParameter(f"{path}: would overwrite the input file {src}", param_hint=option)
         paths[key] = p
-    if opts["background"][3] < 1.0 and "image" in paths:
+    if opts["background"][3] < 1.0 and "image" in paths and spin is not None:
+        from .animation import alpha_ok
+        if not alpha_ok(paths["image"]):
+            raise click.BadParameter(f"{paths['image']}: this format has no alpha channel for a transparent "
+                                     "--background; write .webp, .apng or a .png/.tif/.webp frame template",
+                                     param_hint="--output")
+    elif opts["background"][3] < 1.0 and "image" in paths:
         from .output import ALPHA_FORMATS
         ext = paths["image"].suffix.lower()
         if ext not in ALPHA_FORMATS:
@@ -652,6 +702,23 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         raise
     except ValueError as exc:       # an option value the library refuses
         raise click.UsageError(str(exc)) from None
+    if spin is not None:
+        from .animation import held_bytes
+        from .render import memory_budget
+        w, h = rs.image_size()
+        need, budget = held_bytes(paths["image"], spin, w, h, 4 if rs.background[3:] and rs.background[3] < 1 else 3), \
+            memory_budget(rs)
+        if need > budget:
+            raise click.UsageError(f"{paths['image'].suffix} animations hold every frame until the end: {spin} "
+                                   f"frames of {w}x{h} need about {api.format_bytes(need)}, over the budget of "
+                                   f"{api.format_bytes(budget)}; write a frame template, .mp4 or .webm, or raise "
+                                   "--max-memory")
+        turntable(settings, frames=spin, output=paths["image"], fps=opts["fps"],
+                  progress=sys.stderr.isatty(), keep=False)
+        if opts["timings"]:
+            click.echo(f"frames: {spin}", err=True)
+            click.echo(f"total: {time.perf_counter() - t0:.6f}", err=True)
+        return
     frame = make_frame(settings)
     writes = api.save(frame, image=paths.get("image"), depth=paths.get("depth"),
                       mesh=paths.get("mesh"), camera=paths.get("camera"), axes=paths.get("axes"))
@@ -810,7 +877,9 @@ def plot(ctx, exprs, x_range, y_range, grid, **opts):
 
     _run(ctx, "plot", "plot.png",
          lambda s: api.plot(list(exprs), x=x_range, y=y_range, grid=grid, color_by=opts["color_by"], colors=many,
-                            **s), opts, check=check)
+                            **s), opts, check=check,
+         turntable=lambda s, **a: api.turntable("plot", list(exprs), x=x_range, y=y_range, grid=grid,
+                                                color_by=opts["color_by"], colors=many, **a, **s))
 
 
 PARAM_EPILOG = """\b
@@ -847,7 +916,9 @@ def param(ctx, x_expr, y_expr, z_expr, u_range, v_range, grid, **opts):
     _run(ctx, "param", "param.png",
          lambda s: api.param(x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid,
                              color_by=opts["color_by"], **s), opts,
-         check=check)
+         check=check,
+         turntable=lambda s, **a: api.turntable("param", x_expr, y_expr, z_expr, u=u_range, v=v_range, grid=grid,
+                                                color_by=opts["color_by"], **a, **s))
 
 
 CREASE = 60.0           # degrees; surfcli.mesh.DEFAULT_CREASE (not imported: --help stays light)
@@ -894,7 +965,8 @@ def render(ctx, file, up, crease, **opts):
         default_output = Path(file).stem + "-render.png"
     crease = "auto" if crease is None else crease
     _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, color_by=opts["color_by"], **s), opts,
-         inputs=(file,))
+         inputs=(file,),
+         turntable=lambda s, **a: api.turntable(file, up=up, crease=crease, color_by=opts["color_by"], **a, **s))
 
 
 def main(argv=None):

@@ -155,6 +155,14 @@ class Frame:
         from .output import check_output_path, write_image
         write_image(check_output_path(path, "image"), self.color)
 
+    def _repr_png_(self) -> bytes:
+        """PNG bytes of the picture: Jupyter and IPython show a Frame as its image."""
+        import io
+        from PIL import Image
+        buf = io.BytesIO()
+        Image.fromarray(np.ascontiguousarray(self.color)).save(buf, format="PNG")
+        return buf.getvalue()
+
 
 def memory_budget(settings: RenderSettings) -> int:
     if settings.max_memory is not None:

@@ -162,3 +162,11 @@ def test_api_returns_frames_of_each_source(tmp_path):
         assert len(frames) == 2 and all(isinstance(f, surfcli.Frame) for f in frames)
         assert frames[0].color.shape == (48, 64, 3)
         assert not np.array_equal(frames[0].color, frames[1].color)
+
+
+def test_video_without_the_extra(tmp_path, monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)          # as if not installed
+    r = CliRunner().invoke(cli, ["param", "u", "v", "u*v", "--turntable", "2", "-o", str(tmp_path / "a.mp4")])
+    assert r.exit_code == 2 and "surfcli[video]" in r.output and "Traceback" not in r.output
+    assert list(tmp_path.iterdir()) == []

@@ -13,3 +13,12 @@ __version__ = "0.1.0"
 
 from .api import (Camera, Frame, Mesh, MeshError, RenderSettings, load, param, plot,  # noqa: F401
                   read_camera, render_file, render_mesh, save, settings_from)
+
+
+def __getattr__(name):
+    # surfcli.batch: the module surfcli/batch.py, callable as surfcli.batch(inputs, outdir, ...)
+    # (imported on first use, so that `import surfcli` stays light)
+    if name == "batch":
+        import importlib
+        return importlib.import_module(".batch", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -329,15 +329,15 @@ _HELP = {
 }
 
 
-def render_options(kind: str, default_output: str):
+def render_options(kind: str, default_output: str, exclude=()):
     """The options every command shares, with help for command kind ("plot", "param", "render");
-    default_output describes -o's default."""
+    default_output describes -o's default; exclude names options (by parameter name) left out."""
     def decorate(fn):
-        return _render_options(fn, kind, default_output)
+        return _render_options(fn, kind, default_output, frozenset(exclude))
     return decorate
 
 
-def _render_options(fn, kind, default_output):
+def _render_options(fn, kind, default_output, exclude=frozenset()):
     text = _HELP[kind]
     opts = [
         click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
@@ -507,6 +507,8 @@ def _render_options(fn, kind, default_output):
     ]
     for opt in reversed(opts):
         fn = opt(fn)
+    if exclude:
+        fn.__click_params__ = [p for p in fn.__click_params__ if p.name not in exclude]
     return fn
 
 
@@ -555,56 +557,24 @@ def _environment(opts: dict) -> None:
             opts["threads"] = n
 
 
-def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(), check=None):
-    """Validate every option and path, render with make_frame(settings), write the outputs.
+def _given(ctx, opts: dict) -> set:
+    """The names of the options given on the command line."""
+    return {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
 
-    check(settings), if given, validates the source's request (ranges, grid,
-    budget) before anything is allocated; its ValueError is a usage error.
-    """
-    from . import api
-    from .output import check_output_path
-    from .render import BudgetError
 
-    _environment(opts)
-    given = {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+def _camera_clash(opts: dict, given: set) -> None:
+    from .api import CAMERA_OPTIONS
     if opts["camera_in"]:
-        clash = [f"--{n.replace('_', '-')}" for n in api.CAMERA_OPTIONS if n in given]
+        clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS if n in given]
         if clash:
             raise click.UsageError(f"--camera sets the view; it cannot be combined with {', '.join(clash)} "
                                    "(--size may change the image size, keeping the camera's aspect ratio)")
-    outputs = {
-        "image": (default_output if opts["output"] is None else opts["output"], "image", "--output"),
-        "depth": (opts["depth_out"], "depth", "--depth-out"),
-        "mesh": (opts["mesh_out"], "mesh", "--mesh-out"),
-        "camera": (opts["camera_out"], "json", "--camera-out"),
-        "axes": (opts["axes_out"], "json", "--axes-out"),
-    }
-    inputs = [Path(p) for p in inputs] + ([Path(opts["camera_in"])] if opts["camera_in"] else [])
-    paths = {}
-    for key, (path, kind_name, option) in outputs.items():
-        if path is None:
-            continue
-        try:
-            p = check_output_path(path, kind_name)
-        except ValueError as exc:
-            raise click.BadParameter(str(exc), param_hint=option) from None
-        for src in inputs:
-            if _same_file(p, src) or p.resolve() == src.resolve():
-                raise click.BadParameter(f"{path}: would overwrite the input file {src}", param_hint=option)
-        paths[key] = p
-    if opts["background"][3] < 1.0 and "image" in paths:
-        from .output import ALPHA_FORMATS
-        ext = paths["image"].suffix.lower()
-        if ext not in ALPHA_FORMATS:
-            raise click.BadParameter(f"{paths['image']}: {ext} images have no alpha channel for a transparent "
-                                     f"--background; write {', '.join(ALPHA_FORMATS)}", param_hint="--output")
-    seen: dict[Path, str] = {}
-    for key, p in paths.items():
-        twin = next((k for q, k in seen.items() if q == p.resolve() or _same_file(p, q)), None)
-        if twin:
-            raise click.UsageError(f"{outputs[twin][2]} and {outputs[key][2]} name the same file {p}")
-        seen[p.resolve()] = key
-    t0 = time.perf_counter()
+
+
+def _settings(opts: dict, given: set) -> dict:
+    """The library's render options from the shared command-line options (given: the names given on
+    the command line); a combination the options refuse is a usage error, a --camera file is read."""
+    from . import api
     settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
                     elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
                     lights=opts["lights"] or None, ambient=opts["ambient"], color=opts["color"], back_color=opts["back_color"],
@@ -638,6 +608,56 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=None if "size" in given else budget // 16)
         for name in api.CAMERA_OPTIONS + (() if "size" in given else ("size",)):
             settings.pop(name)
+    return settings
+
+
+def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(), check=None):
+    """Validate every option and path, render with make_frame(settings), write the outputs.
+
+    check(settings), if given, validates the source's request (ranges, grid,
+    budget) before anything is allocated; its ValueError is a usage error.
+    """
+    from . import api
+    from .output import check_output_path
+    from .render import BudgetError
+
+    _environment(opts)
+    given = _given(ctx, opts)
+    _camera_clash(opts, given)
+    outputs = {
+        "image": (default_output if opts["output"] is None else opts["output"], "image", "--output"),
+        "depth": (opts["depth_out"], "depth", "--depth-out"),
+        "mesh": (opts["mesh_out"], "mesh", "--mesh-out"),
+        "camera": (opts["camera_out"], "json", "--camera-out"),
+        "axes": (opts["axes_out"], "json", "--axes-out"),
+    }
+    inputs = [Path(p) for p in inputs] + ([Path(opts["camera_in"])] if opts["camera_in"] else [])
+    paths = {}
+    for key, (path, kind_name, option) in outputs.items():
+        if path is None:
+            continue
+        try:
+            p = check_output_path(path, kind_name)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint=option) from None
+        for src in inputs:
+            if _same_file(p, src) or p.resolve() == src.resolve():
+                raise click.BadParameter(f"{path}: would overwrite the input file {src}", param_hint=option)
+        paths[key] = p
+    if opts["background"][3] < 1.0 and "image" in paths:
+        from .output import ALPHA_FORMATS
+        ext = paths["image"].suffix.lower()
+        if ext not in ALPHA_FORMATS:
+            raise click.BadParameter(f"{paths['image']}: {ext} images have no alpha channel for a transparent "
+                                     f"--background; write {', '.join(ALPHA_FORMATS)}", param_hint="--output")
+    seen: dict[Path, str] = {}
+    for key, p in paths.items():
+        twin = next((k for q, k in seen.items() if q == p.resolve() or _same_file(p, q)), None)
+        if twin:
+            raise click.UsageError(f"{outputs[twin][2]} and {outputs[key][2]} name the same file {p}")
+        seen[p.resolve()] = key
+    t0 = time.perf_counter()
+    settings = _settings(opts, given)
     try:
         rs = api.settings_from(**settings)
         if check is not None:
@@ -873,16 +893,22 @@ Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri
 --up auto treats glTF/GLB and OBJ as Y-up and the others as Z-up."""
 
 
+def _mesh_options(fn):
+    """--up and --crease, the options of mesh files (render, batch)."""
+    fn = click.option("--crease", type=FloatType(), default=None, metavar="DEGREES",
+                      callback=lambda ctx, param, value: _crease(value, param, ctx),
+                      help="Make normals from the geometry: shade smoothly across edges where the faces' "
+                           "normals differ by at most this angle (corners at one position are welded), keep "
+                           "sharper edges sharp.  0: faceted; 180: smooth everywhere.  Given, it replaces the "
+                           "file's own vertex normals.  [default: the file's normals; for a file without "
+                           f"them, {CREASE:g}]")(fn)
+    return click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
+                        help="The file's up axis.")(fn)
+
+
 @cli.command(context_settings=CONTEXT, epilog=RENDER_EPILOG)
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
-@click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
-              help="The file's up axis.")
-@click.option("--crease", type=FloatType(), default=None, metavar="DEGREES",
-              callback=lambda ctx, param, value: _crease(value, param, ctx),
-              help="Make normals from the geometry: shade smoothly across edges where the faces' normals "
-                   "differ by at most this angle (corners at one position are welded), keep sharper "
-                   "edges sharp.  0: faceted; 180: smooth everywhere.  Given, it replaces the file's own "
-                   f"vertex normals.  [default: the file's normals; for a file without them, {CREASE:g}]")
+@_mesh_options
 @render_options("render", "the mesh file's name with .png, in the current folder")
 @click.pass_context
 def render(ctx, file, up, crease, **opts):
@@ -895,6 +921,75 @@ def render(ctx, file, up, crease, **opts):
     crease = "auto" if crease is None else crease
     _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, color_by=opts["color_by"], **s), opts,
          inputs=(file,))
+
+
+BATCH_EPILOG = """\b
+Examples:
+  surfcli batch meshes/ -o renders/
+  surfcli batch "scans/**/*.ply" --recursive -o out/ --jobs 4 --size 640x480
+  surfcli batch a.obj b.stl -o out/ --name "{index:04d}-{stem}.jpg" --manifest out/manifest.csv
+  surfcli batch meshes/ -o out/ --contact-sheet out/sheet.png --shade flat
+
+\b
+--name fields: {stem} {name} {ext} (no dot) {parent} (the input's folder name) {index} (1-based).
+An output whose sidecar .NAME.surfcli.json shows the same input bytes and options is skipped
+(--force renders it again).  Exit status 1 if any file failed."""
+
+#: the render options that name one output file: no meaning for many files
+BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "timings", "stats")
+
+
+@cli.command(context_settings=CONTEXT, epilog=BATCH_EPILOG)
+@click.argument("inputs", metavar="INPUT...", nargs=-1, required=True)
+@click.option("-o", "--output", "outdir", type=click.Path(file_okay=False), required=True, metavar="OUTDIR",
+              help="The folder for the images (made if it does not exist).")
+@click.option("--name", "name", default="{stem}.png", show_default=True, metavar="TEMPLATE",
+              help="Output file name, in Python format syntax with {stem}, {name}, {ext}, {parent} and "
+                   "{index} ({index:04d} works); its extension picks the image format.")
+@click.option("--recursive", "-r", is_flag=True, help="Search folders' subfolders too (and ** in patterns).")
+@click.option("--jobs", "-j", type=click.IntRange(1, MAX_THREADS), default=None,
+              help="Worker processes, each rendering one file at a time.  [default: the number of cores]")
+@click.option("--force", is_flag=True, help="Render every file, also those whose output is up to date.")
+@click.option("--fail-fast", is_flag=True, help="Stop at the first file that fails.")
+@click.option("--manifest", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv|FILE.json",
+              help="Write one row per input: input, output, status, error, triangles, seconds.")
+@click.option("--contact-sheet", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+              help="Write a grid of thumbnails with their file names (failures marked in red).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@_mesh_options
+@render_options("render", "", exclude=BATCH_EXCLUDED)
+@click.pass_context
+def batch(ctx, inputs, outdir, name, recursive, jobs, force, fail_fast, manifest, contact_sheet, quiet,
+          up, crease, **opts):
+    """Render many mesh files (files, folders, quoted glob patterns) into OUTDIR, in parallel.
+
+    Every render option applies to every file; each file is framed by the default camera unless
+    --camera is given.  --threads is per worker [default: 1]."""
+    from . import batch as batch_module
+    from .render import BudgetError
+    _debug(ctx, opts)
+    t0 = time.perf_counter()
+    _environment(opts)
+    given = _given(ctx, opts)
+    _camera_clash(opts, given)
+    settings = _settings(opts, given)
+    color_by = opts["color_by"].text if opts["color_by"] is not None else None
+    try:
+        plan = batch_module.plan(list(inputs), outdir, name=name, jobs=jobs, force=force, fail_fast=fail_fast,
+                                 manifest=manifest, contact_sheet=contact_sheet, recursive=recursive, up=up,
+                                 crease="auto" if crease is None else crease, color_by=color_by, **settings)
+    except BudgetError as exc:
+        raise click.UsageError(f"{_size_options(ctx)}: {exc}") from None
+    except batch_module.BatchError as exc:
+        raise click.UsageError(str(exc)) from None
+    except _known_errors():
+        raise
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None
+    rows = batch_module.run(plan, bar=not quiet and sys.stderr.isatty(), report=True)
+    click.echo(batch_module.summary(rows, time.perf_counter() - t0), err=True)
+    if any(r["status"] == "failed" for r in rows):
+        ctx.exit(1)
 
 
 def main(argv=None):

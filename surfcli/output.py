@@ -34,6 +34,7 @@ IMAGE_FORMATS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 MESH_FORMATS = (".ply", ".obj", ".stl", ".tri")
 DEPTH_FORMATS = (".npy",)
 JSON_FORMATS = (".json",)
+MANIFEST_FORMATS = (".csv", ".json")                      # surfcli batch --manifest
 
 #: The header comments surfcli writes into mesh files and honours when it reads them
 #: (surfcli.sources.meshfile): the file is Z-up; its vertex colours are already lit.
@@ -54,7 +55,9 @@ def _formats(kind: str) -> tuple[str, ...]:
         return DEPTH_FORMATS
     if kind == "json":
         return JSON_FORMATS
-    raise ValueError(f"unknown output kind {kind!r} (image, mesh, depth or json)")
+    if kind == "manifest":
+        return MANIFEST_FORMATS
+    raise ValueError(f"unknown output kind {kind!r} (image, mesh, depth, json or manifest)")
 
 
 def check_output_path(path, kinds: tuple[str, ...] | str) -> Path:

@@ -62,6 +62,7 @@ SIDECAR_VERSION = 1
 #: options that do not change the picture, left out of the resume hash
 UNHASHED = ("threads", "max_memory")
 STOPPED = "not rendered: --fail-fast stopped the batch"
+INTERRUPTED = "not rendered: the batch was interrupted"
 
 _GLOB = re.compile(r"[*?\[]")
 
@@ -559,8 +560,8 @@ class Progress:
 # ---------------------------------------------------------------------------
 # running
 
-def _row(task: Task, result: dict | None) -> dict:
-    r = {"input": str(task.input), "output": str(task.output), "status": "skipped", "error": STOPPED,
+def _row(task: Task, result: dict | None, why: str = STOPPED) -> dict:
+    r = {"input": str(task.input), "output": str(task.output), "status": "skipped", "error": why,
          "triangles": None, "seconds": 0.0}
     if result is not None:
         r.update(result)
@@ -590,47 +591,59 @@ def run(p: Plan, bar: bool = False, report: bool = False, stream=None) -> list[d
 
     pending = list(p.tasks)
     progress.draw()
-    try:
-        while pending and not stop:
-            started = ctx.Array("b", len(p.tasks), lock=False)
-            pool = ProcessPoolExecutor(max_workers=min(p.jobs, len(pending)), mp_context=ctx,
-                                       initializer=_init_worker, initargs=(started,))
-            broken = False
+    interrupted = False
+    while pending and not stop and not interrupted:
+        started = ctx.Array("b", len(p.tasks), lock=False)
+        pool = ProcessPoolExecutor(max_workers=min(p.jobs, len(pending)), mp_context=ctx,
+                                   initializer=_init_worker, initargs=(started,))
+        broken = False
+        futures = {}
+        try:
+            futures = {pool.submit(_work, t, p): t for t in pending}
+            waiting = set(futures)
+            while waiting and not stop:
+                done, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                for fut in sorted(done, key=lambda f: futures[f].index):
+                    try:
+                        result = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    finish(futures[fut], result)
+                if broken:
+                    break
+        except KeyboardInterrupt:
+            interrupted = True            # the workers ignore SIGINT: the renders under way finish
+        finally:
+            while True:
+                try:
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    break
+                except KeyboardInterrupt:
+                    interrupted = True
+        # results that landed while stopping (fail-fast, Ctrl-C: the renders under way finish)
+        for fut, t in futures.items():
+            if t.index not in results and fut.done() and not fut.cancelled() and fut.exception() is None:
+                finish(t, fut.result())
+        pending = [t for t in pending if t.index not in results]
+        if broken and not stop and not interrupted:
+            suspects = [t for t in pending if started[t.index]] or pending[:1]
             try:
-                futures = {pool.submit(_work, t, p): t for t in pending}
-                waiting = set(futures)
-                while waiting and not stop:
-                    done, waiting = wait(waiting, return_when=FIRST_COMPLETED)
-                    for fut in sorted(done, key=lambda f: futures[f].index):
-                        try:
-                            result = fut.result()
-                        except BrokenProcessPool:
-                            broken = True
-                            continue
-                        finish(futures[fut], result)
-                    if broken:
-                        break
-            finally:
-                pool.shutdown(wait=True, cancel_futures=True)
-            # results that landed while stopping (fail-fast: the renders under way finish)
-            for fut, t in futures.items():
-                if t.index not in results and fut.done() and not fut.cancelled() and fut.exception() is None:
-                    finish(t, fut.result())
-            pending = [t for t in pending if t.index not in results]
-            if broken and not stop:
-                suspects = [t for t in pending if started[t.index]] or pending[:1]
                 for t in suspects:                    # one at a time, each in a process of its own
                     if stop:
                         break
                     finish(t, _isolated(ctx, t, p))
-                pending = [t for t in pending if t.index not in results]
-    except KeyboardInterrupt:
-        progress.close()
-        _write_manifest(p, [_row(t, results.get(t.index)) for t in p.tasks])
-        raise
+            except KeyboardInterrupt:
+                interrupted = True
+            pending = [t for t in pending if t.index not in results]
     progress.close()
-    rows = [_row(t, results.get(t.index)) for t in p.tasks]
+    why = INTERRUPTED if interrupted else STOPPED
+    rows = [_row(t, results.get(t.index), why) for t in p.tasks]
     _write_manifest(p, rows)
+    if interrupted:
+        if report:
+            progress.message(f"interrupted: {summary(rows)}")
+        raise KeyboardInterrupt
     if p.contact_sheet is not None:
         write_contact_sheet(p.contact_sheet, rows)
     return rows
@@ -642,6 +655,9 @@ def summary(rows: list[dict], seconds: float | None = None) -> str:
     stopped = sum(r["error"] == STOPPED for r in rows)
     if stopped:
         text += f" ({stopped} not rendered after the failure: --fail-fast)"
+    unrun = sum(r["error"] == INTERRUPTED for r in rows)
+    if unrun:
+        text += f" ({unrun} not rendered)"
     if seconds is not None:
         text += f" in {seconds:.1f} s"
     return text
@@ -717,7 +733,7 @@ def write_contact_sheet(path, rows: list[dict], tile=TILE) -> tuple[int, int]:
         y0 = PAD + (i // cols) * (th + LABEL + PAD)
         cell = sheet[y0:y0 + th, x0:x0 + tw]
         thumb = None
-        if r["status"] in ("rendered", "skipped") and r["error"] != STOPPED:
+        if r["status"] in ("rendered", "skipped") and r["error"] not in (STOPPED, INTERRUPTED):
             try:
                 thumb = _thumbnail(r["output"], tw, th)
             except Exception:  # noqa: BLE001 - an unreadable output is drawn as missing

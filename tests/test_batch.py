@@ -253,3 +253,23 @@ def test_progress_bar_draws_on_a_terminal_only():
     quiet = batch_module.Progress(1, buf, bar=False)
     quiet.step({"input": "a.ply", "status": "rendered", "error": ""})
     assert buf.getvalue() == ""
+
+
+def test_ctrl_c_lets_the_renders_under_way_finish_and_the_next_run_resumes(inputs, tmp_path, monkeypatch):
+    def hook(path):
+        if Path(path).name == "torus.STL":
+            os.kill(os.getppid(), signal.SIGINT)        # Ctrl-C reaches the parent while this file renders
+    monkeypatch.setattr(batch_module, "_HOOK", hook)
+    files = [inputs / n for n in ("suzanne.ply", "torus.STL", "fandisk.obj", "sub/fine.ply")] + \
+        [shutil.copy(inputs / "suzanne.ply", inputs / f"copy{i}.ply") for i in range(4)]
+    manifest = tmp_path / "m.json"
+    with pytest.raises(KeyboardInterrupt):
+        surfcli.batch(files, tmp_path / "o", jobs=1, size=(64, 48), aa=1, manifest=manifest)
+    rows = json.loads(manifest.read_text())
+    assert [r["status"] for r in rows[:2]] == ["rendered", "rendered"]
+    assert rows[-1]["error"] == batch_module.INTERRUPTED
+    left = [p for p in os.listdir(tmp_path / "o") if not p.endswith((".png", ".surfcli.json"))]
+    assert left == []
+    monkeypatch.setattr(batch_module, "_HOOK", None)
+    rows = surfcli.batch(files, tmp_path / "o", jobs=1, size=(64, 48), aa=1)
+    assert [r["status"] for r in rows[:2]] == ["skipped", "skipped"] and rows[-1]["status"] == "rendered"

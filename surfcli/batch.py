@@ -550,7 +550,9 @@ class Progress:
         self.done += 1
         if row["status"] == "failed":
             self.failed += 1
-            self.message(f"{row['input']}: {row['error']}")
+            self.message(f"{row['input']}: {row['error']}")     # (and the bar again, under it)
+            if self.report:
+                return
         self.draw()
 
     def close(self) -> None:

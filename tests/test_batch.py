@@ -273,3 +273,13 @@ def test_ctrl_c_lets_the_renders_under_way_finish_and_the_next_run_resumes(input
     monkeypatch.setattr(batch_module, "_HOOK", None)
     rows = surfcli.batch(files, tmp_path / "o", jobs=1, size=(64, 48), aa=1)
     assert [r["status"] for r in rows[:2]] == ["skipped", "skipped"] and rows[-1]["status"] == "rendered"
+
+
+def test_a_file_over_the_budget_fails_alone(inputs, tmp_path):
+    import trimesh
+    big = trimesh.load(inputs / "sub" / "fine.ply", force="mesh").subdivide().subdivide()
+    big.export(inputs / "big.ply")
+    res = run(str(inputs / "big.ply"), str(inputs / "suzanne.ply"), "-o", str(tmp_path / "o"), "--max-memory", "2M")
+    assert res.exit_code == 1
+    assert f"{inputs / 'big.ply'}: this render needs about" in res.output and "over the budget" in res.output
+    assert pngs(tmp_path / "o") == ["suzanne.png"]

@@ -38,6 +38,7 @@ package's attribute ``batch`` is this module once it is imported.
 from __future__ import annotations
 
 import csv
+import fnmatch
 import glob
 import hashlib
 import io
@@ -116,6 +117,54 @@ def _scan(root: Path, recursive: bool, notes: list) -> list[Path]:
     return found
 
 
+def _match(pattern: tuple, parts: tuple) -> bool:
+    """Whether path components match pattern components (``**``: any number of folders)."""
+    if not pattern:
+        return not parts
+    if pattern[0] == "**":
+        return _match(pattern[1:], parts) or (bool(parts) and not parts[0].startswith(".")
+                                              and _match(pattern, parts[1:]))
+    if not parts:
+        return False
+    if parts[0].startswith(".") and not pattern[0].startswith("."):
+        return False                    # as glob: wildcards do not match hidden names
+    return fnmatch.fnmatchcase(parts[0], pattern[0]) and _match(pattern[1:], parts[1:])
+
+
+def _recursive_glob(text: str) -> list[str]:
+    """glob's ``**`` (any folders below), walking each folder once: a symlink loop is not followed
+    again and again, and a file reached two ways is listed by its shortest path."""
+    parts = Path(text).parts
+    k = next(i for i, part in enumerate(parts) if _GLOB.search(part) or part == "**")
+    base = Path(*parts[:k]) if k else Path(".")
+    pattern = parts[k:]
+    found, visited = [], set()
+    level = [base]
+    while level:                        # breadth first: the shortest path to a file comes first
+        nxt = []
+        for folder in level:
+            key = _identity(folder)
+            if key in visited:
+                continue
+            visited.add(key)
+            try:
+                entries = sorted(os.scandir(folder), key=lambda e: e.name)
+            except OSError:
+                continue
+            for entry in entries:
+                path = folder / entry.name
+                rel = path.relative_to(base).parts
+                if _match(pattern, rel):
+                    found.append(str(path))
+                try:
+                    if entry.is_dir():
+                        nxt.append(path)
+                except OSError:
+                    pass
+        level = nxt
+    return found
+
+
 def collect(inputs, recursive: bool = False, notes: list | None = None) -> list[Path]:
     """The files that inputs name, in order, each once (see the module's docstring).
 
@@ -142,7 +191,10 @@ def collect(inputs, recursive: bool = False, notes: list | None = None) -> list[
         elif os.path.lexists(p):
             found.append(p)
         elif _GLOB.search(text):
-            matches = sorted(glob.glob(text, recursive=recursive))
+            if recursive and "**" in Path(text).parts:
+                matches = _recursive_glob(text)
+            else:
+                matches = sorted(glob.glob(text))
             files = [Path(m) for m in matches
                      if not os.path.isdir(m) or Path(m).suffix.lower() in MESH_SUFFIXES]
             if not files:

@@ -227,6 +227,9 @@ def test_symlink_loop_is_not_followed_forever(inputs, tmp_path):
     assert sorted(p.name for p in files) == ["fandisk.obj", "fine.ply", "suzanne.ply", "torus.STL"]
     res = run(str(inputs), "-r", "-o", str(tmp_path / "o"))
     assert res.exit_code == 0 and "rendered 4" in res.output
+    (inputs / "sub" / "again").symlink_to(inputs, target_is_directory=True)      # two loops: 2^depth paths
+    files = batch_module.collect([str(inputs / "**" / "*.ply")], recursive=True)
+    assert files == [inputs / "suzanne.ply", inputs / "sub" / "fine.ply"]        # each by its shortest path
 
 
 def test_python_api(inputs, tmp_path):

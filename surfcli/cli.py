@@ -1,7 +1,8 @@
 """The command line: click options -> RenderSettings -> one library call -> files.
 
-Commands: ``plot`` (z = f(x, y)), ``param`` ((u, v) -> (x, y, z)) and
-``render`` (mesh files).  Option values are parsed and validated here, so bad
+Commands: ``plot`` (z = f(x, y)), ``param`` ((u, v) -> (x, y, z)),
+``render`` (a mesh file) and ``batch`` (many mesh files; the work is in
+:mod:`surfcli.batch`).  Option values are parsed and validated here, so bad
 input ends as a one-line usage error (exit status 2); failures while loading,
 rendering or writing end as a one-line error with exit status 1.  ``--debug``
 shows the traceback of an unexpected error instead.
@@ -764,6 +765,7 @@ def cli():
       surfcli plot "sin(x)*cos(y)" -o surface.png
       surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi
       surfcli render bunny.ply --shade flat --azimuth 30
+      surfcli batch meshes/ -o renders/ --jobs 4
 
     Run 'surfcli COMMAND --help' for the options of each command.
     """

@@ -1,7 +1,8 @@
 """The command line: click options -> RenderSettings -> one library call -> files.
 
-Commands: ``plot`` (z = f(x, y)), ``param`` ((u, v) -> (x, y, z)) and
-``render`` (mesh files).  Option values are parsed and validated here, so bad
+Commands: ``plot`` (z = f(x, y)), ``param`` ((u, v) -> (x, y, z)),
+``render`` (a mesh file) and ``batch`` (many mesh files; the work is in
+:mod:`surfcli.batch`).  Option values are parsed and validated here, so bad
 input ends as a one-line usage error (exit status 2); failures while loading,
 rendering or writing end as a one-line error with exit status 1.  ``--debug``
 shows the traceback of an unexpected error instead.
@@ -346,15 +347,15 @@ def _fps(ctx, param, value):
     return value
 
 
-def render_options(kind: str, default_output: str):
+def render_options(kind: str, default_output: str, exclude=()):
     """The options every command shares, with help for command kind ("plot", "param", "render");
-    default_output describes -o's default."""
+    default_output describes -o's default; exclude names options (by parameter name) left out."""
     def decorate(fn):
-        return _render_options(fn, kind, default_output)
+        return _render_options(fn, kind, default_output, frozenset(exclude))
     return decorate
 
 
-def _render_options(fn, kind, default_output):
+def _render_options(fn, kind, default_output, exclude=frozenset()):
     text = _HELP[kind]
     opts = [
         click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
@@ -532,6 +533,8 @@ def _render_options(fn, kind, default_output):
     ]
     for opt in reversed(opts):
         fn = opt(fn)
+    if exclude:
+        fn.__click_params__ = [p for p in fn.__click_params__ if p.name not in exclude]
     return fn
 
 
@@ -580,6 +583,60 @@ def _environment(opts: dict) -> None:
             opts["threads"] = n
 
 
+def _given(ctx, opts: dict) -> set:
+    """The names of the options given on the command line."""
+    return {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+
+
+def _camera_clash(opts: dict, given: set) -> None:
+    from .api import CAMERA_OPTIONS
+    if opts["camera_in"]:
+        clash = [f"--{n.replace('_', '-')}" for n in CAMERA_OPTIONS if n in given]
+        if clash:
+            raise click.UsageError(f"--camera sets the view; it cannot be combined with {', '.join(clash)} "
+                                   "(--size may change the image size, keeping the camera's aspect ratio)")
+
+
+def _settings(opts: dict, given: set) -> dict:
+    """The library's render options from the shared command-line options (given: the names given on
+    the command line); a combination the options refuse is a usage error, a --camera file is read."""
+    from . import api
+    settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
+                    elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
+                    lights=opts["lights"] or None, ambient=opts["ambient"], color=opts["color"], back_color=opts["back_color"],
+                    background=opts["background"], cull=opts["cull"], hidden=opts["hidden"],
+                    style=opts["style"], lines=opts["lines"], line_color=opts["line_color"], line_width=opts["line_width"],
+                    hide_lines=opts["hide_lines"], fill=opts["fill"], depth_cue=opts["depth_cue"],
+                    threads=opts["threads"],
+                    max_memory=opts["max_memory"], specular=opts["specular"], shininess=opts["shininess"],
+                    colormap=opts["colormap"], clim=opts["clim"], nan_color=opts["nan_color"],
+                    texture=opts["texture"], texture_filter=opts["texture_filter"],
+                    texture_wrap=opts["texture_wrap"], opacity=opts["opacity"], back_opacity=opts["back_opacity"],
+                    shadows=opts["shadows"], shadow_softness=opts["shadow_softness"], floor=opts["floor"],
+                    floor_color=opts["floor_color"], axes=opts["axes"], aspect=opts["aspect"],
+                    xlabel=opts["xlabel"], ylabel=opts["ylabel"], zlabel=opts["zlabel"], title=opts["title"],
+                    font_size=opts["font_size"], text_color=opts["text_color"], colorbar=opts["colorbar"],
+                    clabel=opts["clabel"], zrange=opts["zrange"], contours=opts["contours"],
+                    contour_base=opts["contour_base"], contour_color=opts["contour_color"],
+                    contour_labels=opts["contour_labels"])
+    if opts["color_by"] is not None and opts["colormap"] is None:
+        settings["colormap"] = "viridis"
+    if opts["colorbar"] and settings["colormap"] is None:
+        raise click.UsageError("--colorbar shows the colour map: give --colormap (or --color-by) too")
+    if opts["clim"] is not None and settings["colormap"] is None:
+        raise click.UsageError("--clim sets the range of a colour map: give --colormap (or --color-by) too")
+    if settings["colormap"] is not None and (opts["color"] or opts["back_color"] is not None):
+        raise click.UsageError("--colormap colours the surface by value; it cannot be combined with --color or "
+                               "--back-color")
+    if opts["camera_in"]:
+        from .render import memory_budget, RenderSettings
+        budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
+        settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=None if "size" in given else budget // 16)
+        for name in api.CAMERA_OPTIONS + (() if "size" in given else ("size",)):
+            settings.pop(name)
+    return settings
+
+
 def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(), check=None, turntable=None):
     """Validate every option and path, render with make_frame(settings), write the outputs.
 
@@ -594,7 +651,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     from .render import BudgetError
 
     _environment(opts)
-    given = {name for name in opts if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE}
+    given = _given(ctx, opts)
     spin = opts.get("turntable")
     if spin is not None:
         for name in ("camera_in", "camera_out", "depth_out", "mesh_out", "axes_out"):
@@ -607,11 +664,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         default_output = Path(default_output).with_suffix(".gif").name
     elif "fps" in given:
         raise click.UsageError("--fps sets the frame rate of a --turntable animation: give --turntable too")
-    if opts["camera_in"]:
-        clash = [f"--{n.replace('_', '-')}" for n in api.CAMERA_OPTIONS if n in given]
-        if clash:
-            raise click.UsageError(f"--camera sets the view; it cannot be combined with {', '.join(clash)} "
-                                   "(--size may change the image size, keeping the camera's aspect ratio)")
+    _camera_clash(opts, given)
     outputs = {
         "image": (default_output if opts["output"] is None else opts["output"], "image", "--output"),
         "depth": (opts["depth_out"], "depth", "--depth-out"),
@@ -655,39 +708,7 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
             raise click.UsageError(f"{outputs[twin][2]} and {outputs[key][2]} name the same file {p}")
         seen[p.resolve()] = key
     t0 = time.perf_counter()
-    settings = dict(size=opts["size"], shade=opts["shade"], aa=opts["aa"], azimuth=opts["azimuth"],
-                    elevation=opts["elevation"], fov=opts["fov"], ortho=opts["ortho"], zoom=opts["zoom"],
-                    lights=opts["lights"] or None, ambient=opts["ambient"], color=opts["color"], back_color=opts["back_color"],
-                    background=opts["background"], cull=opts["cull"], hidden=opts["hidden"],
-                    style=opts["style"], lines=opts["lines"], line_color=opts["line_color"], line_width=opts["line_width"],
-                    hide_lines=opts["hide_lines"], fill=opts["fill"], depth_cue=opts["depth_cue"],
-                    threads=opts["threads"],
-                    max_memory=opts["max_memory"], specular=opts["specular"], shininess=opts["shininess"],
-                    colormap=opts["colormap"], clim=opts["clim"], nan_color=opts["nan_color"],
-                    texture=opts["texture"], texture_filter=opts["texture_filter"],
-                    texture_wrap=opts["texture_wrap"], opacity=opts["opacity"], back_opacity=opts["back_opacity"],
-                    shadows=opts["shadows"], shadow_softness=opts["shadow_softness"], floor=opts["floor"],
-                    floor_color=opts["floor_color"], axes=opts["axes"], aspect=opts["aspect"],
-                    xlabel=opts["xlabel"], ylabel=opts["ylabel"], zlabel=opts["zlabel"], title=opts["title"],
-                    font_size=opts["font_size"], text_color=opts["text_color"], colorbar=opts["colorbar"],
-                    clabel=opts["clabel"], zrange=opts["zrange"], contours=opts["contours"],
-                    contour_base=opts["contour_base"], contour_color=opts["contour_color"],
-                    contour_labels=opts["contour_labels"])
-    if opts["color_by"] is not None and opts["colormap"] is None:
-        settings["colormap"] = "viridis"
-    if opts["colorbar"] and settings["colormap"] is None:
-        raise click.UsageError("--colorbar shows the colour map: give --colormap (or --color-by) too")
-    if opts["clim"] is not None and settings["colormap"] is None:
-        raise click.UsageError("--clim sets the range of a colour map: give --colormap (or --color-by) too")
-    if settings["colormap"] is not None and (opts["color"] or opts["back_color"] is not None):
-        raise click.UsageError("--colormap colours the surface by value; it cannot be combined with --color or "
-                               "--back-color")
-    if opts["camera_in"]:
-        from .render import memory_budget, RenderSettings
-        budget = memory_budget(RenderSettings(max_memory=opts["max_memory"]))
-        settings["camera"] = api.read_camera(opts["camera_in"], max_pixels=None if "size" in given else budget // 16)
-        for name in api.CAMERA_OPTIONS + (() if "size" in given else ("size",)):
-            settings.pop(name)
+    settings = _settings(opts, given)
     try:
         rs = api.settings_from(**settings)
         if check is not None:
@@ -811,6 +832,7 @@ def cli():
       surfcli plot "sin(x)*cos(y)" -o surface.png
       surfcli param "(2+cos(v))*cos(u)" "(2+cos(v))*sin(u)" "sin(v)" --u 0:2*pi --v 0:2*pi
       surfcli render bunny.ply --shade flat --azimuth 30
+      surfcli batch meshes/ -o renders/ --jobs 4
 
     Run 'surfcli COMMAND --help' for the options of each command.
     """
@@ -944,16 +966,22 @@ Formats: OBJ, STL, PLY, OFF, glTF/GLB (scenes are flattened) and the seed's .tri
 --up auto treats glTF/GLB and OBJ as Y-up and the others as Z-up."""
 
 
+def _mesh_options(fn):
+    """--up and --crease, the options of mesh files (render, batch)."""
+    fn = click.option("--crease", type=FloatType(), default=None, metavar="DEGREES",
+                      callback=lambda ctx, param, value: _crease(value, param, ctx),
+                      help="Make normals from the geometry: shade smoothly across edges where the faces' "
+                           "normals differ by at most this angle (corners at one position are welded), keep "
+                           "sharper edges sharp.  0: faceted; 180: smooth everywhere.  Given, it replaces the "
+                           "file's own vertex normals.  [default: the file's normals; for a file without "
+                           f"them, {CREASE:g}]")(fn)
+    return click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
+                        help="The file's up axis.")(fn)
+
+
 @cli.command(context_settings=CONTEXT, epilog=RENDER_EPILOG)
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
-@click.option("--up", type=click.Choice(["auto", "y", "z"]), default="auto", show_default=True,
-              help="The file's up axis.")
-@click.option("--crease", type=FloatType(), default=None, metavar="DEGREES",
-              callback=lambda ctx, param, value: _crease(value, param, ctx),
-              help="Make normals from the geometry: shade smoothly across edges where the faces' normals "
-                   "differ by at most this angle (corners at one position are welded), keep sharper "
-                   "edges sharp.  0: faceted; 180: smooth everywhere.  Given, it replaces the file's own "
-                   f"vertex normals.  [default: the file's normals; for a file without them, {CREASE:g}]")
+@_mesh_options
 @render_options("render", "the mesh file's name with .png, in the current folder")
 @click.pass_context
 def render(ctx, file, up, crease, **opts):
@@ -967,6 +995,76 @@ def render(ctx, file, up, crease, **opts):
     _run(ctx, "render", default_output, lambda s: api.render_file(file, up=up, crease=crease, color_by=opts["color_by"], **s), opts,
          inputs=(file,),
          turntable=lambda s, **a: api.turntable(file, up=up, crease=crease, color_by=opts["color_by"], **a, **s))
+
+
+BATCH_EPILOG = """\b
+Examples:
+  surfcli batch meshes/ -o renders/
+  surfcli batch "scans/**/*.ply" --recursive -o out/ --jobs 4 --size 640x480
+  surfcli batch a.obj b.stl -o out/ --name "{index:04d}-{stem}.jpg" --manifest out/manifest.csv
+  surfcli batch meshes/ -o out/ --contact-sheet out/sheet.png --shade flat
+
+\b
+--name fields: {stem} {name} {ext} (no dot) {parent} (the input's folder name) {index} (1-based).
+An output whose sidecar .NAME.surfcli.json shows the same input bytes and options is skipped
+(--force renders it again).  Exit status 1 if any file failed."""
+
+#: the render options that name one output file: no meaning for many files
+# (a turntable per file is not built yet: --turntable and --fps are left out of batch too)
+BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "timings", "stats", "turntable", "fps")
+
+
+@cli.command(context_settings=CONTEXT, epilog=BATCH_EPILOG)
+@click.argument("inputs", metavar="INPUT...", nargs=-1, required=True)
+@click.option("-o", "--output", "outdir", type=click.Path(file_okay=False), required=True, metavar="OUTDIR",
+              help="The folder for the images (made if it does not exist).")
+@click.option("--name", "name", default="{stem}.png", show_default=True, metavar="TEMPLATE",
+              help="Output file name, in Python format syntax with {stem}, {name}, {ext}, {parent} and "
+                   "{index} ({index:04d} works); its extension picks the image format.")
+@click.option("--recursive", "-r", is_flag=True, help="Search folders' subfolders too (and ** in patterns).")
+@click.option("--jobs", "-j", type=click.IntRange(1, MAX_THREADS), default=None,
+              help="Worker processes, each rendering one file at a time.  [default: the number of cores]")
+@click.option("--force", is_flag=True, help="Render every file, also those whose output is up to date.")
+@click.option("--fail-fast", is_flag=True, help="Stop at the first file that fails.")
+@click.option("--manifest", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv|FILE.json",
+              help="Write one row per input: input, output, status, error, triangles, seconds.")
+@click.option("--contact-sheet", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+              help="Write a grid of thumbnails with their file names (failures marked in red).")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@_mesh_options
+@render_options("render", "", exclude=BATCH_EXCLUDED)
+@click.pass_context
+def batch(ctx, inputs, outdir, name, recursive, jobs, force, fail_fast, manifest, contact_sheet, quiet,
+          up, crease, **opts):
+    """Render many mesh files (files, folders, quoted glob patterns) into OUTDIR, in parallel.
+
+    Every render option applies to every file; each file is framed by the default camera unless
+    --camera is given.  --threads is per worker [default: 1]."""
+    from . import batch as batch_module
+    from .render import BudgetError
+    _debug(ctx, opts)
+    t0 = time.perf_counter()
+    _environment(opts)
+    given = _given(ctx, opts)
+    _camera_clash(opts, given)
+    settings = _settings(opts, given)
+    color_by = opts["color_by"].text if opts["color_by"] is not None else None
+    try:
+        plan = batch_module.plan(list(inputs), outdir, name=name, jobs=jobs, force=force, fail_fast=fail_fast,
+                                 manifest=manifest, contact_sheet=contact_sheet, recursive=recursive, up=up,
+                                 crease="auto" if crease is None else crease, color_by=color_by, **settings)
+    except BudgetError as exc:
+        raise click.UsageError(f"{_size_options(ctx)}: {exc}") from None
+    except batch_module.BatchError as exc:
+        raise click.UsageError(str(exc)) from None
+    except _known_errors():
+        raise
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None
+    rows = batch_module.run(plan, bar=not quiet and sys.stderr.isatty(), report=True)
+    click.echo(batch_module.summary(rows, time.perf_counter() - t0), err=True)
+    if any(r["status"] == "failed" for r in rows):
+        ctx.exit(1)
 
 
 def main(argv=None):

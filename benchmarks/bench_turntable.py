@@ -26,7 +26,7 @@ import bench_process  # noqa: E402
 import common  # noqa: E402
 import peers   # noqa: E402
 
-BUNNY = "/work/shared/meshes/bunny.ply"
+BUNNY = str(common.DEFAULT_MESH)
 AZIMUTH = -60.0
 
 

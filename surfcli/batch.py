@@ -51,6 +51,7 @@ import signal
 import sys
 import time
 import types
+import warnings
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 
@@ -441,7 +442,8 @@ _STARTED = None         # in a worker: the shared array of started tasks
 
 
 def _init_worker(started=None):
-    """A worker's start: Ctrl-C is the parent's to handle, warnings are dropped, the kernels warmed."""
+    """A worker's start: Ctrl-C is the parent's to handle, Python's warnings are dropped (a file's
+    surfcli warnings are returned with its row), the kernels warmed."""
     global _STARTED
     _STARTED = started
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -450,6 +452,13 @@ def _init_worker(started=None):
     from .kernels import warm
     warm.ensure_compiled()
     from . import api  # noqa: F401  (the renderer's modules, imported once)
+
+
+def _without_prefix(text: str, prefixes) -> str:
+    for prefix in prefixes:
+        if text.startswith(prefix):
+            return text[len(prefix):]
+    return text
 
 
 def _reason(exc: BaseException, src: Path) -> str:
@@ -501,7 +510,15 @@ def render_one(task: Task, p: Plan) -> dict:
         if _HOOK is not None:
             _HOOK(task.input)
         from . import __version__, api, output
-        frame = api.render_file(task.input, up=p.up, crease=p.crease, color_by=p.color_by, **p.options)
+        from .notices import SurfcliWarning
+        with warnings.catch_warnings(record=True) as caught:     # (the file's warnings go to the parent)
+            warnings.simplefilter("ignore")
+            warnings.simplefilter("always", SurfcliWarning)
+            frame = api.render_file(task.input, up=p.up, crease=p.crease, color_by=p.color_by, **p.options)
+        prefixes = (f"{task.input}: ", f"{os.path.abspath(task.input)}: ")
+        notes = list(dict.fromkeys(_without_prefix(str(w.message), prefixes) for w in caught))
+        if notes:
+            row["warnings"] = notes
         triangles = int(frame.stats.get("triangles", frame.mesh.n_faces if frame.mesh is not None else 0))
         rec = {"surfcli": __version__, "version": SIDECAR_VERSION, "input": os.path.abspath(task.input),
                "input_sha256": digest, "options_sha256": p.key, "triangles": triangles}
@@ -600,6 +617,8 @@ class Progress:
 
     def step(self, row: dict) -> None:
         self.done += 1
+        for note in row.get("warnings", ()):
+            self.message(f"{row['input']}: warning: {note}")
         if row["status"] == "failed":
             self.failed += 1
             self.message(f"{row['input']}: {row['error']}")     # (and the bar again, under it)

@@ -18,7 +18,9 @@ import surfcli
 from surfcli import batch as batch_module
 from surfcli.cli import cli
 
-MESHES = Path("/work/shared/meshes")
+MESHES = Path(__file__).resolve().parents[2] / "shared" / "meshes"
+if not MESHES.is_dir():                      # a clone elsewhere (CI's): the shared folder of this machine
+    MESHES = Path("/work/shared/meshes")
 SMALL = ("-j", "1", "--size", "64x48", "--aa", "1")
 pytestmark = pytest.mark.skipif(not MESHES.is_dir(), reason="the shared meshes are missing")
 
@@ -286,3 +288,20 @@ def test_a_file_over_the_budget_fails_alone(inputs, tmp_path):
     assert res.exit_code == 1
     assert f"{inputs / 'big.ply'}: this render needs about" in res.output and "over the budget" in res.output
     assert pngs(tmp_path / "o") == ["suzanne.png"]
+
+
+def test_a_files_warnings_reach_the_parent(tmp_path):
+    """A warning raised while a worker renders a file (here: its MTL names a missing texture) is printed
+    by the batch as 'path: warning: ...', and the file still renders."""
+    import shutil
+    from click.testing import CliRunner
+    from surfcli.cli import cli
+    src = tmp_path / "in"
+    src.mkdir()
+    for name in ("capsule.obj", "capsule.mtl"):
+        shutil.copy(MESHES / name, src / name)
+    r = CliRunner().invoke(cli, ["batch", str(src), "-o", str(tmp_path / "out"), "--size", "64x48", "--aa", "1",
+                                 "--jobs", "1"])
+    assert r.exit_code == 0, r.output
+    assert f"{src / 'capsule.obj'}: warning: texture capsule0.jpg is missing" in r.output
+    assert (tmp_path / "out" / "capsule.png").exists()

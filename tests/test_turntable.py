@@ -5,6 +5,8 @@ from __future__ import annotations
 import io
 from dataclasses import replace
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -15,7 +17,10 @@ from surfcli.camera import orbit_azimuths
 from surfcli.cli import cli
 from surfcli.render import Scene, render
 
-BUNNY = "/work/shared/meshes/bunny.ply"
+BUNNY = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "bunny.ply"
+if not BUNNY.is_file():                      # a clone elsewhere (CI's): the shared folder of this machine
+    BUNNY = Path("/work/shared/meshes/bunny.ply")
+BUNNY = str(BUNNY)
 SMALL = dict(size=(64, 48), aa=1)
 
 

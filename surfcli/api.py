@@ -499,7 +499,7 @@ def turntable(source, *args, frames: int = 36, output=None, fps: float = 24.0, p
     output: an animation (.gif .webp .apng .mp4 .webm) or a frame template such as
     ``"frames/{index:04d}.png"``, written atomically; fps: its frame rate; progress: a progress bar
     on stderr.  Returns the list of :class:`Frame` (keep=False: an empty list, the frames only
-    written, none held but those an animation format needs).
+    written, none held but those an animation format needs; keep="first": the first frame alone).
     """
     from . import animation as tt
     from .render import Scene
@@ -536,7 +536,7 @@ def turntable(source, *args, frames: int = 36, output=None, fps: float = 24.0, p
                 first = {}
                 if writer is not None:
                     writer.add(f.color)
-                if keep:
+                if keep is True or (keep == "first" and not out):
                     out.append(f)
                 bar.update(1)
     except BaseException:

@@ -58,6 +58,7 @@ from pathlib import Path
 #: the extensions a folder's files must have to be rendered (surfcli.sources.meshfile.SUPPORTED)
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf", ".tri")
 DEFAULT_NAME = "{stem}.png"
+DEFAULT_TURNTABLE_NAME = "{stem}.gif"     # with turntable
 NAME_FIELDS = ("stem", "name", "ext", "parent", "index")
 COLUMNS = ("input", "output", "status", "error", "triangles", "seconds")
 SIDECAR_VERSION = 1
@@ -259,11 +260,13 @@ def _canon(v):
     return repr(v)
 
 
-def options_hash(settings, up, crease, color_by) -> str:
+def options_hash(settings, up, crease, color_by, turntable=None, fps=None) -> str:
     """SHA-256 of what decides the picture besides the input's bytes."""
     from . import __version__
     d = {f.name: _canon(getattr(settings, f.name)) for f in fields(settings) if f.name not in UNHASHED}
     d.update(up=up, crease=_canon(crease), color_by=color_by, surfcli=__version__)
+    if turntable is not None:
+        d.update(turntable=int(turntable), fps=float(fps))
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
@@ -312,6 +315,8 @@ class Plan:
     manifest: Path | None = None
     contact_sheet: Path | None = None
     notes: list = field(default_factory=list)
+    turntable: int | None = None            # frames: one turntable animation per file (surfcli.animation)
+    fps: float = 24.0
 
 
 def default_jobs() -> int:
@@ -333,11 +338,14 @@ def _check_crease(crease):
     return c
 
 
-def plan(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, force: bool = False,
+def plan(inputs, outdir, name: str | None = None, jobs: int | None = None, force: bool = False,
          fail_fast: bool = False, manifest=None, contact_sheet=None, recursive: bool = False,
-         up: str = "auto", crease="auto", color_by=None, **render_options) -> Plan:
+         up: str = "auto", crease="auto", color_by=None, turntable: int | None = None, fps: float = 24.0,
+         **render_options) -> Plan:
     """Everything checked and named, the output folder made; nothing rendered.
 
+    turntable: frames of one turntable animation per file (as ``--turntable``; the name's extension
+    picks the format: .gif .webp .apng .mp4 .webm; default name ``{stem}.gif``).
     Raises BatchError for inputs, names and paths, ValueError (or BudgetError) for options.
     """
     from . import api, output
@@ -354,8 +362,16 @@ def plan(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, forc
         jobs = default_jobs()
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a whole number of at least 1, got {jobs!r}")
+    if name is None:
+        name = DEFAULT_TURNTABLE_NAME if turntable is not None else DEFAULT_NAME
     if not isinstance(name, str):
         raise ValueError(f"name must be a str template, got {type(name).__name__}")
+    if turntable is not None:
+        from . import animation
+        turntable = animation.check_frames(turntable)
+        fps = animation.check_fps(fps)
+        if render_options.get("camera") is not None:
+            raise ValueError("a turntable moves the camera around the object; it cannot be combined with camera")
     options = dict(render_options)
     if options.get("threads") is None:
         options["threads"] = 1
@@ -378,10 +394,13 @@ def plan(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, forc
     for i, src in enumerate(files):
         rel = output_name(name, src, i + 1)
         out = outdir / rel
-        if out.suffix.lower() not in output.IMAGE_FORMATS:
+        if turntable is not None:
+            _check_animation(name, rel, out, turntable, settings)
+        elif out.suffix.lower() not in output.IMAGE_FORMATS:
             raise BatchError(f"--name {name!r} gives {rel!r}: unsupported image type; supported: "
                              + ", ".join(output.IMAGE_FORMATS))
-        if settings.background[3:] and settings.background[3] < 1.0 and out.suffix.lower() not in output.ALPHA_FORMATS:
+        if (turntable is None and settings.background[3:] and settings.background[3] < 1.0
+                and out.suffix.lower() not in output.ALPHA_FORMATS):
             raise BatchError(f"{rel}: {out.suffix} images have no alpha channel for a transparent background; "
                              f"write {', '.join(output.ALPHA_FORMATS)}")
         key = os.path.normcase(os.path.abspath(out))
@@ -430,9 +449,29 @@ def plan(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, forc
             output.check_output_path(p, "manifest" if option == "--manifest" else "image")
         except ValueError as exc:
             raise BatchError(f"{option}: {exc}") from None
-    return Plan(tasks, options, up, crease, color_by, options_hash(settings, up, crease, color_by),
+    return Plan(tasks, options, up, crease, color_by, options_hash(settings, up, crease, color_by, turntable, fps),
                 min(jobs, max(1, len(tasks))), force, fail_fast, extra.get("--manifest"),
-                extra.get("--contact-sheet"), notes)
+                extra.get("--contact-sheet"), notes, turntable, fps)
+
+
+def _check_animation(name: str, rel, out: Path, frames: int, settings) -> None:
+    """A batch turntable's output: one animation file per input (not a frame template)."""
+    from . import animation
+    if animation.is_template(out):
+        raise BatchError(f"--name {name!r} gives {rel!r}: a batch writes one animation per file; name it "
+                         ".gif, .webp, .apng, .mp4 or .webm (a frame template's {index} is the file's here)")
+    ext = out.suffix.lower()
+    if ext not in animation.ANIMATION_FORMATS:
+        raise BatchError(f"--name {name!r} gives {rel!r}: unsupported animation type; supported: "
+                         + ", ".join(animation.ANIMATION_FORMATS))
+    if ext in animation.VIDEO_FORMATS:
+        try:
+            animation.video_backend()               # imageio-ffmpeg (surfcli[video]) installed?
+        except ValueError as exc:
+            raise BatchError(str(exc)) from None
+    if settings.background[3:] and settings.background[3] < 1.0 and not animation.alpha_ok(out):
+        raise BatchError(f"{rel}: this format has no alpha channel for a transparent background; write .webp "
+                         "or .apng")
 
 
 # ---------------------------------------------------------------------------
@@ -514,7 +553,12 @@ def render_one(task: Task, p: Plan) -> dict:
         with warnings.catch_warnings(record=True) as caught:     # (the file's warnings go to the parent)
             warnings.simplefilter("ignore")
             warnings.simplefilter("always", SurfcliWarning)
-            frame = api.render_file(task.input, up=p.up, crease=p.crease, color_by=p.color_by, **p.options)
+            if p.turntable is not None:
+                frame = api.turntable(task.input, frames=p.turntable, output=task.output, fps=p.fps,
+                                      keep="first", up=p.up, crease=p.crease, color_by=p.color_by,
+                                      **p.options)[0]
+            else:
+                frame = api.render_file(task.input, up=p.up, crease=p.crease, color_by=p.color_by, **p.options)
         prefixes = (f"{task.input}: ", f"{os.path.abspath(task.input)}: ")
         notes = list(dict.fromkeys(_without_prefix(str(w.message), prefixes) for w in caught))
         if notes:
@@ -522,9 +566,12 @@ def render_one(task: Task, p: Plan) -> dict:
         triangles = int(frame.stats.get("triangles", frame.mesh.n_faces if frame.mesh is not None else 0))
         rec = {"surfcli": __version__, "version": SIDECAR_VERSION, "input": os.path.abspath(task.input),
                "input_sha256": digest, "options_sha256": p.key, "triangles": triangles}
-        with output.Staged() as stage:
-            output.write_image(task.output, frame.color, stage=stage)
-            output.write_json(side, rec, stage=stage)
+        if p.turntable is not None:             # (the animation is written, atomically, by turntable)
+            output.write_json(side, rec)
+        else:
+            with output.Staged() as stage:
+                output.write_image(task.output, frame.color, stage=stage)
+                output.write_json(side, rec, stage=stage)
         row.update(status="rendered", triangles=triangles)
     except Exception as exc:  # noqa: BLE001 - every failure is the file's row
         row["error"] = _reason(exc, task.input)
@@ -763,9 +810,13 @@ FONT = 11
 
 def _thumbnail(path: str, tw: int, th: int):
     import numpy as np
-    from PIL import Image
-    img = Image.open(path)
-    img.load()
+    from PIL import Image, UnidentifiedImageError
+    try:
+        img = Image.open(path)             # (an animation: its first frame)
+        img.load()
+    except UnidentifiedImageError:         # a video: its first frame through imageio-ffmpeg
+        import imageio.v3 as iio
+        img = Image.fromarray(np.asarray(iio.imread(path, index=0))[..., :3])
     if img.mode in ("RGBA", "LA", "P"):
         img = img.convert("RGBA")
         white = Image.new("RGBA", img.size, (255, 255, 255, 255))
@@ -832,14 +883,16 @@ def write_contact_sheet(path, rows: list[dict], tile=TILE) -> tuple[int, int]:
 # ---------------------------------------------------------------------------
 # the call
 
-def batch(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, progress: bool = False,
+def batch(inputs, outdir, name: str | None = None, jobs: int | None = None, progress: bool = False,
           force: bool = False, fail_fast: bool = False, manifest=None, contact_sheet=None,
           recursive: bool = False, up: str = "auto", crease="auto", color_by=None,
-          **render_options) -> list[dict]:
+          turntable: int | None = None, fps: float = 24.0, **render_options) -> list[dict]:
     """Render every mesh file that inputs name into outdir, as ``surfcli batch`` does.
 
     inputs: a path, a folder or a glob pattern, or a list of them.  name: the output template
-    (see the module's docstring).  jobs: worker processes (default: the cores).  progress: a
+    (see the module's docstring; default ``{stem}.png``, with turntable ``{stem}.gif``).  turntable:
+    frames of one turntable animation per file, at fps (as ``--turntable``, ``--fps``).
+    jobs: worker processes (default: the cores).  progress: a
     progress bar on stderr (when it is a terminal), the failures and a summary line.
     Every other keyword is a render option (:func:`surfcli.render_file`'s).  Returns one dict
     per input, in input order: input, output, status ("rendered", "skipped", "failed"),
@@ -848,7 +901,7 @@ def batch(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, pro
     t0 = time.perf_counter()
     p = plan(inputs, outdir, name=name, jobs=jobs, force=force, fail_fast=fail_fast, manifest=manifest,
              contact_sheet=contact_sheet, recursive=recursive, up=up, crease=crease, color_by=color_by,
-             **render_options)
+             turntable=turntable, fps=fps, **render_options)
     rows = run(p, bar=progress and sys.stderr.isatty(), report=progress)
     if progress:
         sys.stderr.write(summary(rows, time.perf_counter() - t0) + "\n")

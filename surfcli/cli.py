@@ -1010,17 +1010,18 @@ An output whose sidecar .NAME.surfcli.json shows the same input bytes and option
 (--force renders it again).  Exit status 1 if any file failed."""
 
 #: the render options that name one output file: no meaning for many files
-# (a turntable per file is not built yet: --turntable and --fps are left out of batch too)
-BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "timings", "stats", "turntable", "fps")
+BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "timings", "stats")
 
 
 @cli.command(context_settings=CONTEXT, epilog=BATCH_EPILOG)
 @click.argument("inputs", metavar="INPUT...", nargs=-1, required=True)
 @click.option("-o", "--output", "outdir", type=click.Path(file_okay=False), required=True, metavar="OUTDIR",
               help="The folder for the images (made if it does not exist).")
-@click.option("--name", "name", default="{stem}.png", show_default=True, metavar="TEMPLATE",
+@click.option("--name", "name", default=None, metavar="TEMPLATE",
               help="Output file name, in Python format syntax with {stem}, {name}, {ext}, {parent} and "
-                   "{index} ({index:04d} works); its extension picks the image format.")
+                   "{index} ({index:04d} works); its extension picks the image format (with --turntable, "
+                   "the animation's: .gif .webp .apng .mp4 .webm).  [default: {stem}.png; with --turntable "
+                   "{stem}.gif]")
 @click.option("--recursive", "-r", is_flag=True, help="Search folders' subfolders too (and ** in patterns).")
 @click.option("--jobs", "-j", type=click.IntRange(1, MAX_THREADS), default=None,
               help="Worker processes, each rendering one file at a time.  [default: the number of cores]")
@@ -1049,10 +1050,13 @@ def batch(ctx, inputs, outdir, name, recursive, jobs, force, fail_fast, manifest
     _camera_clash(opts, given)
     settings = _settings(opts, given)
     color_by = opts["color_by"].text if opts["color_by"] is not None else None
+    if opts["turntable"] is None and "fps" in given:
+        raise click.UsageError("--fps sets the frame rate of a --turntable animation: give --turntable too")
     try:
         plan = batch_module.plan(list(inputs), outdir, name=name, jobs=jobs, force=force, fail_fast=fail_fast,
                                  manifest=manifest, contact_sheet=contact_sheet, recursive=recursive, up=up,
-                                 crease="auto" if crease is None else crease, color_by=color_by, **settings)
+                                 crease="auto" if crease is None else crease, color_by=color_by,
+                                 turntable=opts["turntable"], fps=opts["fps"], **settings)
     except BudgetError as exc:
         raise click.UsageError(f"{_size_options(ctx)}: {exc}") from None
     except batch_module.BatchError as exc:

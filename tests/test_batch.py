@@ -305,3 +305,35 @@ def test_a_files_warnings_reach_the_parent(tmp_path):
     assert r.exit_code == 0, r.output
     assert f"{src / 'capsule.obj'}: warning: texture capsule0.jpg is missing" in r.output
     assert (tmp_path / "out" / "capsule.png").exists()
+
+
+def test_batch_turntable_writes_one_animation_per_file(tmp_path):
+    """--turntable with batch: one animation per file (default name {stem}.gif), resumed like images
+    (a different frame count renders again), a frame template refused, --fps alone refused."""
+    import shutil
+    from click.testing import CliRunner
+    from PIL import Image
+    from surfcli.cli import cli
+    src = tmp_path / "in"
+    src.mkdir()
+    for name in ("suzanne.ply", "torus.STL"):
+        shutil.copy(MESHES / name, src / name)
+    out = tmp_path / "out"
+    base = ["batch", str(src), "-o", str(out), "--size", "64x48", "--aa", "1", "--jobs", "1"]
+    r = CliRunner().invoke(cli, base + ["--turntable", "5", "--manifest", str(tmp_path / "m.json")])
+    assert r.exit_code == 0, r.output
+    for stem in ("suzanne", "torus"):
+        with Image.open(out / f"{stem}.gif") as im:
+            assert im.n_frames == 5 and im.info.get("loop") == 0
+    rows = json.loads((tmp_path / "m.json").read_text())
+    assert [row["status"] for row in rows] == ["rendered", "rendered"] and all(row["triangles"] for row in rows)
+    r = CliRunner().invoke(cli, base + ["--turntable", "5"])
+    assert r.exit_code == 0 and "skipped 2" in r.output, r.output
+    r = CliRunner().invoke(cli, base + ["--turntable", "3"])
+    assert r.exit_code == 0 and "rendered 2" in r.output, r.output
+    with Image.open(out / "torus.gif") as im:
+        assert im.n_frames == 3
+    r = CliRunner().invoke(cli, base + ["--turntable", "3", "--name", "{stem}-{index:04d}.png"])
+    assert r.exit_code == 2 and "animation" in r.output
+    r = CliRunner().invoke(cli, base + ["--fps", "10"])
+    assert r.exit_code == 2 and "--turntable" in r.output

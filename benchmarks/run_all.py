@@ -4,7 +4,7 @@
                                  [--no-matplotlib-1000] [--peer-only] [--full]
 
 The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill,
-bench_blend, bench_shadows, bench_axes and bench_process.
+bench_blend, bench_shadows, bench_axes, bench_batch, bench_turntable and bench_process.
 
 Each benchmark runs in its own process (so one's memory or JIT state does not
 affect the next) with modest repeats (``--full``: the scripts' defaults), and
@@ -134,9 +134,32 @@ def axes_rows(axes: dict) -> list[str]:
     return rows
 
 
+def batch_rows(batch: dict, turntable: dict) -> list[str]:
+    """The table rows of bench_batch (a batch against a shell loop of renders, --jobs 1 against 2) and
+    bench_turntable (one --turntable process against one process per frame)."""
+    rows = []
+    sec = (batch or {}).get("seconds") or {}
+    if "batch --jobs 2" in sec and "render loop" in sec:
+        what = f"Batch: {batch.get('files', 24)} mesh files (the shared meshes + subdivided copies), {batch.get('size', '800x600').replace('x', '×')}"
+        rows.append(f"| {what} — `surfcli batch --jobs 2` (whole process) | {sec['batch --jobs 2']:.2f} s "
+                    f"| a shell loop of `surfcli render` | {sec['render loop']:.2f} s "
+                    f"| {ratio(sec['render loop'] / sec['batch --jobs 2'])} | |")
+        if "batch --jobs 1" in sec:
+            rows.append(f"| {what} — `--jobs 2` against `--jobs 1` | {sec['batch --jobs 2']:.2f} s "
+                        f"| surfcli `batch --jobs 1` | {sec['batch --jobs 1']:.2f} s "
+                        f"| {ratio(sec['batch --jobs 1'] / sec['batch --jobs 2'])} | |")
+    t = turntable or {}
+    if "turntable_s" in t:
+        n = t.get("frames", 36)
+        rows.append(f"| Turntable: {n} frames of the bunny at 800×600 — one `surfcli render --turntable {n}` process "
+                    f"| {t['turntable_s']:.2f} s | {n} `surfcli render --azimuth …` processes "
+                    f"| {t['processes_s']:.2f} s | {ratio(t['processes_s'] / t['turntable_s'])} | |")
+    return rows
+
+
 def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: dict | None = None,
             texture: dict | None = None, blend: dict | None = None, shadows: dict | None = None,
-            axes: dict | None = None) -> str:
+            axes: dict | None = None, batch: dict | None = None, turntable: dict | None = None) -> str:
     lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
              "|---|---|---|---|---|---|"]
     ntri = raster.get("triangles")
@@ -157,6 +180,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
     lines += texture_rows(texture or {})
     lines += shadow_rows(shadows or {})
     lines += axes_rows(axes or {})
+    lines += batch_rows(batch or {}, turntable or {})
     if fill:
         fsize = fill.get("size", "1920x1080").replace("x", "×")
         case = "back to front, every layer passes (worst case)" if fill.get("order") == "back_to_front" \
@@ -200,7 +224,8 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
         f"surfcli {info.get('surfcli', 'n/a')}, commit {info.get('commit', 'n/a')}, run {info['date']}.",
     ]
     skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
-               for d in (raster, phong or {}, texture or {}, shadows or {}, axes or {}, fill, blend or {}, proc)
+               for d in (raster, phong or {}, texture or {}, shadows or {}, axes or {}, batch or {},
+                         turntable or {}, fill, blend or {}, proc)
                for k, v in d.items() if k.endswith("_skipped")]
     if skipped:
         notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
@@ -225,6 +250,8 @@ def main(argv=None) -> int:
         blend = run_bench("bench_blend.py", modest + common_opts, tmp)
         shadows = run_bench("bench_shadows.py", modest + common_opts + ["--mesh", str(args.mesh)], tmp)
         axes = run_bench("bench_axes.py", [] if args.full else ["--repeats", "7"], tmp)
+        batch = run_bench("bench_batch.py", [] if args.full else ["--repeats", "1"], tmp)
+        turntable = run_bench("bench_turntable.py", [] if args.full else ["--repeats", "1"], tmp)
         pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
         popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
             (["--peer-only"] if args.peer_only else [])
@@ -242,7 +269,7 @@ def main(argv=None) -> int:
         info["surfcli"] = getattr(mod, "__version__", "?")
     print("\n\n## Summary (Markdown)\n")
     print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture, blend=blend,
-                  shadows=shadows, axes=axes))
+                  shadows=shadows, axes=axes, batch=batch, turntable=turntable))
     return 0
 
 

@@ -19,7 +19,9 @@ The steps, all of them done before the first render starts except the last:
    worker that dies (a crash, the OOM killer) breaks the pool: the files that
    were being rendered are retried one by one in a process of their own (the
    one that dies again is failed with the signal or exit status), the rest
-   continue in a new pool.
+   continue in a new pool.  With ``scheduler`` (``--scheduler tcp://HOST:PORT``) the tasks go
+   to a Dask distributed cluster instead (:mod:`surfcli.cluster`: the inputs' bytes are sent, the
+   images come back and are written here).
 
 Resuming: next to every output ``NAME`` a sidecar ``.NAME.surfcli.json``
 records the SHA-256 of the input file's bytes and of the options that change
@@ -492,6 +494,13 @@ def _stale_temps(out: Path) -> None:
                     pass
 
 
+def sidecar_record(task: Task, digest: str, key: str, triangles) -> dict:
+    """The resume record written beside an output (see the module's docstring)."""
+    from . import __version__
+    return {"surfcli": __version__, "version": SIDECAR_VERSION, "input": os.path.abspath(task.input),
+            "input_sha256": digest, "options_sha256": key, "triangles": triangles}
+
+
 def render_one(task: Task, p: Plan) -> dict:
     """Render (or skip) one file; a failure is a result, never an exception."""
     if _STARTED is not None:
@@ -509,7 +518,7 @@ def render_one(task: Task, p: Plan) -> dict:
         _stale_temps(task.output)
         if _HOOK is not None:
             _HOOK(task.input)
-        from . import __version__, api, output
+        from . import api, output
         from .notices import SurfcliWarning
         with warnings.catch_warnings(record=True) as caught:     # (the file's warnings go to the parent)
             warnings.simplefilter("ignore")
@@ -520,8 +529,7 @@ def render_one(task: Task, p: Plan) -> dict:
         if notes:
             row["warnings"] = notes
         triangles = int(frame.stats.get("triangles", frame.mesh.n_faces if frame.mesh is not None else 0))
-        rec = {"surfcli": __version__, "version": SIDECAR_VERSION, "input": os.path.abspath(task.input),
-               "input_sha256": digest, "options_sha256": p.key, "triangles": triangles}
+        rec = sidecar_record(task, digest, p.key, triangles)
         with output.Staged() as stage:
             output.write_image(task.output, frame.color, stage=stage)
             output.write_json(side, rec, stage=stage)
@@ -643,8 +651,12 @@ def _row(task: Task, result: dict | None, why: str = STOPPED) -> dict:
     return r
 
 
-def run(p: Plan, bar: bool = False, report: bool = False, stream=None) -> list[dict]:
-    """Render a plan; the manifest rows, in input order (also written to p.manifest)."""
+def run(p: Plan, bar: bool = False, report: bool = False, stream=None, scheduler: str | None = None) -> list[dict]:
+    """Render a plan; the manifest rows, in input order (also written to p.manifest).
+
+    scheduler: the address of a Dask distributed scheduler (``tcp://HOST:PORT``) to render on
+    instead of a local process pool (:mod:`surfcli.cluster`; ClusterError if it cannot be used).
+    """
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -663,8 +675,19 @@ def run(p: Plan, bar: bool = False, report: bool = False, stream=None) -> list[d
             stop = True
 
     pending = list(p.tasks)
-    progress.draw()
     interrupted = False
+    if scheduler is not None:
+        from . import cluster
+        cluster.check()                   # dask missing: ClusterError before anything is shown
+        progress.draw()
+        try:
+            interrupted = cluster.run(p, scheduler, finish, lambda: stop)
+        except BaseException:
+            progress.close()
+            raise
+        pending = []
+    else:
+        progress.draw()
     while pending and not stop and not interrupted:
         started = ctx.Array("b", len(p.tasks), lock=False)
         pool = ProcessPoolExecutor(max_workers=min(p.jobs, len(pending)), mp_context=ctx,
@@ -834,7 +857,7 @@ def write_contact_sheet(path, rows: list[dict], tile=TILE) -> tuple[int, int]:
 
 def batch(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, progress: bool = False,
           force: bool = False, fail_fast: bool = False, manifest=None, contact_sheet=None,
-          recursive: bool = False, up: str = "auto", crease="auto", color_by=None,
+          recursive: bool = False, up: str = "auto", crease="auto", color_by=None, scheduler: str | None = None,
           **render_options) -> list[dict]:
     """Render every mesh file that inputs name into outdir, as ``surfcli batch`` does.
 
@@ -844,12 +867,15 @@ def batch(inputs, outdir, name: str = DEFAULT_NAME, jobs: int | None = None, pro
     Every other keyword is a render option (:func:`surfcli.render_file`'s).  Returns one dict
     per input, in input order: input, output, status ("rendered", "skipped", "failed"),
     error, triangles, seconds.  BatchError (a ValueError) for unusable inputs or names.
+    scheduler: a Dask distributed scheduler's address (``tcp://HOST:PORT``) to render on instead of
+    local processes (``pip install "surfcli[dask]"``; :class:`surfcli.cluster.ClusterError` if dask is
+    missing or the scheduler cannot be reached).
     """
     t0 = time.perf_counter()
     p = plan(inputs, outdir, name=name, jobs=jobs, force=force, fail_fast=fail_fast, manifest=manifest,
              contact_sheet=contact_sheet, recursive=recursive, up=up, crease=crease, color_by=color_by,
              **render_options)
-    rows = run(p, bar=progress and sys.stderr.isatty(), report=progress)
+    rows = run(p, bar=progress and sys.stderr.isatty(), report=progress, scheduler=scheduler)
     if progress:
         sys.stderr.write(summary(rows, time.perf_counter() - t0) + "\n")
     return rows

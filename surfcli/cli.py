@@ -1003,6 +1003,7 @@ Examples:
   surfcli batch "scans/**/*.ply" --recursive -o out/ --jobs 4 --size 640x480
   surfcli batch a.obj b.stl -o out/ --name "{index:04d}-{stem}.jpg" --manifest out/manifest.csv
   surfcli batch meshes/ -o out/ --contact-sheet out/sheet.png --shade flat
+  surfcli batch meshes/ -o out/ --scheduler tcp://10.0.0.5:8786
 
 \b
 --name fields: {stem} {name} {ext} (no dot) {parent} (the input's folder name) {index} (1-based).
@@ -1031,11 +1032,15 @@ BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "
 @click.option("--contact-sheet", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
               help="Write a grid of thumbnails with their file names (failures marked in red).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Render on an existing Dask distributed cluster (tcp://HOST:PORT) instead of local "
+                   "processes; the inputs' bytes are sent, no shared file system is needed "
+                   '(pip install "surfcli[dask]").')
 @_mesh_options
 @render_options("render", "", exclude=BATCH_EXCLUDED)
 @click.pass_context
 def batch(ctx, inputs, outdir, name, recursive, jobs, force, fail_fast, manifest, contact_sheet, quiet,
-          up, crease, **opts):
+          scheduler, up, crease, **opts):
     """Render many mesh files (files, folders, quoted glob patterns) into OUTDIR, in parallel.
 
     Every render option applies to every file; each file is framed by the default camera unless
@@ -1061,7 +1066,14 @@ def batch(ctx, inputs, outdir, name, recursive, jobs, force, fail_fast, manifest
         raise
     except ValueError as exc:
         raise click.UsageError(str(exc)) from None
-    rows = batch_module.run(plan, bar=not quiet and sys.stderr.isatty(), report=True)
+    if scheduler is not None:
+        from .cluster import ClusterError
+        try:
+            rows = batch_module.run(plan, bar=not quiet and sys.stderr.isatty(), report=True, scheduler=scheduler)
+        except ClusterError as exc:
+            raise click.ClickException(str(exc)) from None      # one line, exit status 1
+    else:
+        rows = batch_module.run(plan, bar=not quiet and sys.stderr.isatty(), report=True)
     click.echo(batch_module.summary(rows, time.perf_counter() - t0), err=True)
     if any(r["status"] == "failed" for r in rows):
         ctx.exit(1)

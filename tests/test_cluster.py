@@ -32,9 +32,11 @@ def scheduler():
     root = str(Path(surfcli.__file__).resolve().parents[1])
     old = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = root + (os.pathsep + old if old else "")
+    import dask
     try:
-        c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                     silence_logs=40)
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):    # a death is KilledWorker at once
+            c = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                         silence_logs=40)
     finally:
         if old is None:
             os.environ.pop("PYTHONPATH", None)
@@ -134,3 +136,34 @@ def test_an_unreachable_scheduler_is_one_line(inputs, tmp_path):
 def test_in_flight_bound(scheduler):
     with distributed.Client(scheduler, timeout="3s", set_as_default=False) as client:
         assert cluster.in_flight(client) == 4
+
+
+class CrashOn(distributed.WorkerPlugin):
+    """On every worker (also those started again): rendering a file named crash.ply kills the process."""
+
+    def setup(self, worker):
+        from surfcli import batch
+
+        def hook(path):
+            if Path(path).name == "crash.ply":
+                os._exit(3)
+        batch._HOOK = hook
+
+
+def test_a_worker_that_dies_fails_its_file_only(scheduler, inputs, tmp_path):
+    import sys
+    import cloudpickle
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    shutil.copy(inputs / "suzanne.ply", inputs / "crash.ply")
+    with distributed.Client(scheduler, timeout="3s", set_as_default=False) as client:
+        client.register_plugin(CrashOn(), name="crash-on")
+        try:
+            rows = surfcli.batch(inputs, tmp_path / "o", scheduler=scheduler, **SMALL)
+        finally:
+            client.unregister_worker_plugin("crash-on")
+            client.run(lambda: setattr(__import__("surfcli.batch").batch, "_HOOK", None))
+    by_name = {Path(r["input"]).name: r for r in rows}
+    assert by_name["crash.ply"]["status"] == "failed"
+    assert by_name["crash.ply"]["error"].startswith("the worker process died while rendering it (KilledWorker")
+    assert sorted(n for n, r in by_name.items() if r["status"] == "rendered") == \
+        ["Duck.glb", "capsule.obj", "suzanne.ply", "torus.STL"]

@@ -4,7 +4,7 @@
                                  [--no-matplotlib-1000] [--peer-only] [--full]
 
 The benchmarks: bench_raster, bench_phong, bench_texture, bench_fill,
-bench_blend, bench_shadows, bench_axes, bench_batch, bench_turntable and bench_process.
+bench_blend, bench_shadows, bench_axes, bench_batch, bench_dask, bench_turntable and bench_process.
 
 Each benchmark runs in its own process (so one's memory or JIT state does not
 affect the next) with modest repeats (``--full``: the scripts' defaults), and
@@ -134,7 +134,7 @@ def axes_rows(axes: dict) -> list[str]:
     return rows
 
 
-def batch_rows(batch: dict, turntable: dict) -> list[str]:
+def batch_rows(batch: dict, turntable: dict, dask: dict | None = None) -> list[str]:
     """The table rows of bench_batch (a batch against a shell loop of renders, --jobs 1 against 2) and
     bench_turntable (one --turntable process against one process per frame)."""
     rows = []
@@ -148,6 +148,13 @@ def batch_rows(batch: dict, turntable: dict) -> list[str]:
             rows.append(f"| {what} — `--jobs 2` against `--jobs 1` | {sec['batch --jobs 2']:.2f} s "
                         f"| surfcli `batch --jobs 1` | {sec['batch --jobs 1']:.2f} s "
                         f"| {ratio(sec['batch --jobs 1'] / sec['batch --jobs 2'])} | |")
+    d = (dask or {}).get("seconds") or {}
+    names = sorted(d)
+    if len(names) == 2:
+        ours = next(n for n in names if "scheduler" in n or "dask" in n.lower())
+        peer = next(n for n in names if n != ours)
+        rows.append(f"| Batch on a Dask LocalCluster of 2 worker processes — `surfcli batch --scheduler` "
+                    f"| {d[ours]:.2f} s | surfcli `{peer}` | {d[peer]:.2f} s | {ratio(d[peer] / d[ours])} | |")
     t = turntable or {}
     if "turntable_s" in t:
         n = t.get("frames", 36)
@@ -159,7 +166,8 @@ def batch_rows(batch: dict, turntable: dict) -> list[str]:
 
 def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: dict | None = None,
             texture: dict | None = None, blend: dict | None = None, shadows: dict | None = None,
-            axes: dict | None = None, batch: dict | None = None, turntable: dict | None = None) -> str:
+            axes: dict | None = None, batch: dict | None = None, turntable: dict | None = None,
+            dask: dict | None = None) -> str:
     lines = ["| Benchmark | surfcli | Peer | Peer figure | Speed ratio (surfcli ÷ peer) | Memory ratio (surfcli ÷ peer) |",
              "|---|---|---|---|---|---|"]
     ntri = raster.get("triangles")
@@ -180,7 +188,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
     lines += texture_rows(texture or {})
     lines += shadow_rows(shadows or {})
     lines += axes_rows(axes or {})
-    lines += batch_rows(batch or {}, turntable or {})
+    lines += batch_rows(batch or {}, turntable or {}, dask or {})
     if fill:
         fsize = fill.get("size", "1920x1080").replace("x", "×")
         case = "back to front, every layer passes (worst case)" if fill.get("order") == "back_to_front" \
@@ -225,7 +233,7 @@ def summary(raster: dict, fill: dict, proc: dict, info: dict, threads, phong: di
     ]
     skipped = [f"{d.get('benchmark', '?')} {k[:-len('_skipped')]}: {_last_line(v)}"
                for d in (raster, phong or {}, texture or {}, shadows or {}, axes or {}, batch or {},
-                         turntable or {}, fill, blend or {}, proc)
+                         turntable or {}, dask or {}, fill, blend or {}, proc)
                for k, v in d.items() if k.endswith("_skipped")]
     if skipped:
         notes += ["", "Skipped: " + "; ".join(dict.fromkeys(skipped)) + "."]
@@ -252,6 +260,7 @@ def main(argv=None) -> int:
         axes = run_bench("bench_axes.py", [] if args.full else ["--repeats", "7"], tmp)
         batch = run_bench("bench_batch.py", [] if args.full else ["--repeats", "1"], tmp)
         turntable = run_bench("bench_turntable.py", [] if args.full else ["--repeats", "1"], tmp)
+        dask = run_bench("bench_dask.py", [] if args.full else ["--repeats", "1"], tmp)
         pmodest = [] if args.full else ["--repeats", "3", "--repeats-1000", "2"]
         popts = pmodest + (["--no-matplotlib-1000"] if args.no_matplotlib_1000 else []) + \
             (["--peer-only"] if args.peer_only else [])
@@ -269,7 +278,7 @@ def main(argv=None) -> int:
         info["surfcli"] = getattr(mod, "__version__", "?")
     print("\n\n## Summary (Markdown)\n")
     print(summary(raster, fill, proc, info, args.threads, phong=phong, texture=texture, blend=blend,
-                  shadows=shadows, axes=axes, batch=batch, turntable=turntable))
+                  shadows=shadows, axes=axes, batch=batch, turntable=turntable, dask=dask))
     return 0
 
 

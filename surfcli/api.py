@@ -844,11 +844,12 @@ def render_mesh(mesh: Mesh, color_by=None, **options) -> Frame:
     return render(mesh, settings)
 
 
-def save(frame: Frame, image=None, depth=None, mesh=None, camera=None, axes=None) -> dict:
+def save(frame: Frame, image=None, depth=None, mesh=None, camera=None, axes=None, png_level=None) -> dict:
     """Write a frame's outputs atomically, all or none; returns {"write": seconds}.
 
     image: png/jpg/bmp/tiff path; depth: .npy of eye depth; mesh: .ply/.obj/.stl/.tri
     of the triangles as rasterized (with the outer side's Gouraud colours);
+    png_level: a PNG image's zlib level, 0..9 (default 1, the fastest; 9 the smallest);
     camera: .json of the camera used; axes: .json of what the overlay drew (``Frame.axes``: ticks,
     title, colour bar; see surfcli.overlay).  Every file is written to a temporary file
     in its folder first; only when all of them are written are they renamed into
@@ -858,7 +859,7 @@ def save(frame: Frame, image=None, depth=None, mesh=None, camera=None, axes=None
     t = time.perf_counter()
     with output.Staged() as stage:
         if image is not None:
-            output.write_image(image, frame.color, stage=stage)
+            output.write_image(image, frame.color, stage=stage, png_level=png_level)
         if depth is not None:
             output.write_depth(depth, frame.depth, stage=stage)
         if mesh is not None:

@@ -514,6 +514,9 @@ def _render_options(fn, kind, default_output, exclude=frozenset()):
         click.option("--axes-out", type=click.Path(dir_okay=False), default=None,
                      help="Write what the axes drew to a JSON file: each tick's axis, value, label, world "
                           "position and pixel, and the label boxes; the title's and the colour bar's."),
+        click.option("--png-level", type=click.IntRange(0, 9), default=None, metavar="0..9",
+                     help="PNG compression: zlib level 0 (none) to 9 (smallest files, several times slower).  "
+                          "[default: 1, the fastest]"),
         click.option("--depth-out", type=click.Path(dir_okay=False), default=None,
                      help="Write eye-space depth (float32 .npy, +inf where empty)."),
         click.option("--mesh-out", type=click.Path(dir_okay=False), default=None,
@@ -654,6 +657,9 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
     given = _given(ctx, opts)
     spin = opts.get("turntable")
     if spin is not None:
+        if opts["png_level"] is not None:
+            raise click.UsageError("--png-level sets one PNG image's compression; a --turntable's PNG frames "
+                                   "are written at the default level, 1")
         for name in ("camera_in", "camera_out", "depth_out", "mesh_out", "axes_out"):
             if opts[name]:
                 option = "--camera" if name == "camera_in" else f"--{name.replace('_', '-')}"
@@ -742,7 +748,8 @@ def _run(ctx, kind: str, default_output: str, make_frame, opts: dict, inputs=(),
         return
     frame = make_frame(settings)
     writes = api.save(frame, image=paths.get("image"), depth=paths.get("depth"),
-                      mesh=paths.get("mesh"), camera=paths.get("camera"), axes=paths.get("axes"))
+                      mesh=paths.get("mesh"), camera=paths.get("camera"), axes=paths.get("axes"),
+                      png_level=opts["png_level"])
     if opts["timings"]:
         timings = {**frame.timings, **writes, "total": time.perf_counter() - t0}
         for name, seconds in timings.items():
@@ -1011,7 +1018,7 @@ An output whose sidecar .NAME.surfcli.json shows the same input bytes and option
 (--force renders it again).  Exit status 1 if any file failed."""
 
 #: the render options that name one output file: no meaning for many files
-BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "timings", "stats")
+BATCH_EXCLUDED = ("output", "camera_out", "axes_out", "depth_out", "mesh_out", "timings", "stats", "png_level")
 
 
 @cli.command(context_settings=CONTEXT, epilog=BATCH_EPILOG)

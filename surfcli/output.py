@@ -215,12 +215,23 @@ def _atomic_write(p: Path, write: Callable[[BinaryIO], None], stage: Staged | No
 # --------------------------------------------------------------------------
 # images, depth, JSON
 
-def write_image(path, rgb: np.ndarray, stage: Staged | None = None) -> None:
+PNG_LEVEL = 1              # zlib level of PNG files: the fastest (Pillow's default is 6)
+
+
+def check_png_level(level) -> int:
+    """A PNG compression level, 0 (none) .. 9 (smallest); ValueError otherwise."""
+    if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= int(level) <= 9:
+        raise ValueError(f"the PNG compression level must be a whole number from 0 to 9, got {level!r}")
+    return int(level)
+
+
+def write_image(path, rgb: np.ndarray, stage: Staged | None = None, png_level: int | None = None) -> None:
     """Write (H, W, 3) uint8 RGB (or (H, W, 4) RGBA) to an image file.
 
     The format follows the extension: PNG, BMP, TIFF and WebP (written
     lossless) are exact; JPEG uses quality 95 with 4:4:4 chroma.  Alpha is
-    accepted for PNG, TIFF and WebP only.
+    accepted for PNG, TIFF and WebP only.  png_level: PNG's zlib level, 0..9
+    (default :data:`PNG_LEVEL`, the fastest; 9 the smallest files, several times slower).
     """
     p = check_output_path(path, ("image",))
     ext = p.suffix.lower()
@@ -236,6 +247,8 @@ def write_image(path, rgb: np.ndarray, stage: Staged | None = None) -> None:
     if ext in (".jpg", ".jpeg"):
         options["quality"] = _JPEG_QUALITY
         options["subsampling"] = 0          # 4:4:4: keep thin coloured lines sharp
+    elif ext == ".png":
+        options["compress_level"] = PNG_LEVEL if png_level is None else check_png_level(png_level)
     elif ext == ".webp":
         options["lossless"] = True
         options["exact"] = True             # keep RGB under fully transparent pixels

@@ -151,9 +151,10 @@ class Frame:
             self.timings["depth"] = time.perf_counter() - t
         return self._depth
 
-    def save(self, path) -> None:
+    def save(self, path, png_level: int | None = None) -> None:
+        """Write the picture (the extension picks the format; png_level: PNG's zlib level 0..9)."""
         from .output import check_output_path, write_image
-        write_image(check_output_path(path, "image"), self.color)
+        write_image(check_output_path(path, "image"), self.color, png_level=png_level)
 
     def _repr_png_(self) -> bytes:
         """PNG bytes of the picture: Jupyter and IPython show a Frame as its image."""

@@ -464,3 +464,27 @@ def test_overwrite_replaces_content(tmp_path):
     write_image(tmp_path / "x.png", img)
     np.testing.assert_array_equal(iio.imread(tmp_path / "x.png"), img)
     assert listing(tmp_path) == ["x.png"]
+
+
+def test_png_level_trades_speed_for_size(tmp_path):
+    """PNG files are written at zlib level 1 by default; --png-level 9 gives a smaller file with the
+    same pixels, 0 a larger one; a level outside 0..9 is a usage error; with --turntable it is refused."""
+    import imageio.v3 as iio
+    from click.testing import CliRunner
+    from surfcli.cli import cli
+    sizes = {}
+    for level in (None, 0, 9):
+        out = tmp_path / f"p{level}.png"
+        args = ["plot", "sin(x)*cos(y)", "--size", "320x240", "--grid", "40x40", "-o", str(out)]
+        r = CliRunner().invoke(cli, args + ([] if level is None else ["--png-level", str(level)]))
+        assert r.exit_code == 0, r.output
+        sizes[level] = out.stat().st_size
+    assert sizes[9] < sizes[None] < sizes[0]
+    assert np.array_equal(iio.imread(tmp_path / "p9.png"), iio.imread(tmp_path / "pNone.png"))
+    r = CliRunner().invoke(cli, ["plot", "x", "--png-level", "10", "-o", str(tmp_path / "x.png")])
+    assert r.exit_code == 2 and "--png-level" in r.output
+    r = CliRunner().invoke(cli, ["plot", "x", "--turntable", "2", "--png-level", "3", "-o", str(tmp_path / "f{index}.png")])
+    assert r.exit_code == 2 and "--png-level" in r.output
+    from surfcli.output import check_png_level
+    with pytest.raises(ValueError):
+        check_png_level(-1)

@@ -254,6 +254,12 @@ def write_image(path, rgb: np.ndarray, stage: Staged | None = None, png_level: i
         options["exact"] = True             # keep RGB under fully transparent pixels
 
     def write(f):
+        if ext == ".png":
+            # Pillow directly: the same bytes as imageio's Pillow plugin, without importing imageio's
+            # plugin machinery (about 50 ms of a process's first write)
+            from PIL import Image
+            Image.fromarray(arr).save(f, format="PNG", **options)
+            return
         import imageio.v3 as iio
 
         iio.imwrite(f, arr, plugin="pillow", extension=ext, **options)

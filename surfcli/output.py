@@ -253,18 +253,19 @@ def write_image(path, rgb: np.ndarray, stage: Staged | None = None, png_level: i
         options["lossless"] = True
         options["exact"] = True             # keep RGB under fully transparent pixels
 
-    def write(f):
-        if ext == ".png":
-            # Pillow directly: the same bytes as imageio's Pillow plugin, without importing imageio's
-            # plugin machinery (about 50 ms of a process's first write)
-            from PIL import Image
-            Image.fromarray(arr).save(f, format="PNG", **options)
-            return
-        import imageio.v3 as iio
+    _atomic_write(p, lambda f: _encode(f, arr, ext, options), stage)
 
-        iio.imwrite(f, arr, plugin="pillow", extension=ext, **options)
 
-    _atomic_write(p, write, stage)
+def _encode(f, arr: np.ndarray, ext: str, options: dict) -> None:
+    """Encode an image into the open file f: PNG by Pillow directly (the same bytes as imageio's
+    Pillow plugin, without importing imageio's plugin machinery: about 40 ms of a process's first
+    write), the other formats through imageio's Pillow plugin."""
+    if ext == ".png":
+        from PIL import Image
+        Image.fromarray(arr).save(f, format="PNG", **options)
+        return
+    import imageio.v3 as iio
+    iio.imwrite(f, arr, plugin="pillow", extension=ext, **options)
 
 
 def write_depth(path, depth: np.ndarray, stage: Staged | None = None) -> None:

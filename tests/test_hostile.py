@@ -873,12 +873,12 @@ def test_two_outputs_naming_one_file(runner, tmp_path):
 
 
 def _image_encoder_fails(monkeypatch, exc):
-    import imageio.v3 as iio
+    import surfcli.output
 
     def fail(f, *args, **kwargs):
         f.write(b"\x89PNG half a picture")
         raise exc
-    monkeypatch.setattr(iio, "imwrite", fail)
+    monkeypatch.setattr(surfcli.output, "_encode", fail)
 
 
 def test_failed_encoder_leaves_every_old_file(runner, outs, monkeypatch):

@@ -366,8 +366,6 @@ def test_write_empty_mesh(tmp_path):
 # atomicity
 
 def test_failed_image_encode_keeps_old_file(tmp_path, monkeypatch):
-    import imageio.v3 as iio
-
     target = tmp_path / "out.png"
     target.write_bytes(b"old picture")
 
@@ -375,7 +373,7 @@ def test_failed_image_encode_keeps_old_file(tmp_path, monkeypatch):
         f.write(b"\x89PNG partial data")
         raise RuntimeError("encoder exploded")
 
-    monkeypatch.setattr(iio, "imwrite", half_then_fail)
+    monkeypatch.setattr(output, "_encode", half_then_fail)
     with pytest.raises(OutputError) as err:
         write_image(target, test_image())
     assert str(target) in str(err.value) and "encoder exploded" in str(err.value)

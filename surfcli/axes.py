@@ -722,7 +722,18 @@ def _lines(camera: Camera, edges, labels, lo_w, hi_w, highs, style: str, scale, 
     segs = [BOX_EDGES if style == "box" else pane_edges(highs)]
     code = [np.zeros(len(segs[0]), dtype=np.int32)]
     width = [np.full(len(segs[0]), 1.0)]
-    n = 8
+
+    def add(pairs, colour: int, line_width: float) -> None:
+        """Segments (p, q) of world points, in colour code `colour` and `line_width` pixels."""
+        if not pairs:
+            return
+        m = np.array(pairs).reshape(-1, 3)
+        n = sum(len(q) for q in pts)
+        pts.append(m)
+        segs.append(n + np.arange(len(m), dtype=np.int32).reshape(-1, 2))
+        code.append(np.full(len(m) // 2, colour, dtype=np.int32))
+        width.append(np.full(len(m) // 2, line_width))
+
     # tick marks: TICK_PIXELS long on screen, outward
     marks = []
     for lab in labels:
@@ -734,13 +745,7 @@ def _lines(camera: Camera, edges, labels, lo_w, hi_w, highs, style: str, scale, 
         per = float(np.hypot(*(b - a))) / (1e-3 * float(np.linalg.norm(hi_w - lo_w)))
         length = TICK_PIXELS / per if per > 0 else 0.0
         marks.append((lab.world, lab.world + edge.outward * length))
-    if marks:
-        m = np.array(marks).reshape(-1, 3)
-        pts.append(m)
-        segs.append(n + np.arange(len(m), dtype=np.int32).reshape(-1, 2))
-        code.append(np.zeros(len(m) // 2, dtype=np.int32))
-        width.append(np.full(len(m) // 2, 1.0))
-        n += len(m)
+    add(marks, 0, 1.0)
     if style == "panes":
         grid = []
         for i in range(3):                            # the far face across axis i
@@ -759,12 +764,6 @@ def _lines(camera: Camera, edges, labels, lo_w, hi_w, highs, style: str, scale, 
                     q = p.copy()
                     q[kk] = hi_w[kk]
                     grid.append((p, q))
-        if grid:
-            g = np.array(grid).reshape(-1, 3)
-            pts.append(g)
-            segs.append(n + np.arange(len(g), dtype=np.int32).reshape(-1, 2))
-            code.append(np.ones(len(g) // 2, dtype=np.int32))
-            width.append(np.full(len(g) // 2, 0.8))
-            n += len(g)
+        add(grid, 1, 0.8)
     return (np.concatenate(pts), np.concatenate(segs).astype(np.int32), np.concatenate(code),
             np.concatenate(width), [tuple(edge_color), GRID_COLOR])

@@ -452,6 +452,13 @@ def _value_range(mesh, settings, used) -> tuple[float, float]:
         return _clim(color_values(mesh, settings), used, settings)
 
 
+def _ink_width(text: str, size: float, angle: int = 0) -> int:
+    """The width in pixels of a text's ink (surfcli.text.measure), measured once."""
+    from . import text as T
+    x0, _, x1, _ = T.measure(text, size, angle)
+    return x1 - x0
+
+
 def _plan_colorbar(settings, rng, font, region, W, m) -> Colorbar:
     from . import text as T
     from .colormaps import table
@@ -479,9 +486,9 @@ def _plan_colorbar(settings, rng, font, region, W, m) -> Colorbar:
             offset = fmt.offset
             break
         nbins -= 1
-    label_w = max((T.measure(s, size)[2] - T.measure(s, size)[0] for _, s, _ in ticks), default=0)
+    label_w = max((_ink_width(s, size) for _, s, _ in ticks), default=0)
     clabel = T.fit(T.clean(settings.clabel, "the colour-bar label"), size, bar_h) if settings.clabel else ""
-    clabel_h = (T.measure(clabel, size, 90)[2] - T.measure(clabel, size, 90)[0]) if clabel else 0
+    clabel_h = _ink_width(clabel, size, 90) if clabel else 0
     width = bar_w + 1 + BAR_TICK + PAD + label_w + ((PAD + clabel_h) if clabel else 0)
     x1 = int(W - m - (width - bar_w))
     x0 = x1 - bar_w
@@ -501,7 +508,7 @@ def _plan_legend(entries, font, region, W, m) -> Legend:
     from . import text as T
     size = font
     texts = [T.fit(T.clean(str(t), "a key entry"), size, 0.3 * W) for t, _ in entries]
-    widths = [T.measure(t, size)[2] - T.measure(t, size)[0] if t else 0 for t in texts]
+    widths = [_ink_width(t, size) if t else 0 for t in texts]
     row = int(round(1.6 * size))
     sw = int(round(size))
     lw = int(PAD + sw + PAD + max(widths, default=0) + PAD)
